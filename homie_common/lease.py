@@ -1,0 +1,71 @@
+"""Lease request and reply messages (PROTOCOL.md), msgpack on `homie/<robot>/lease`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import msgpack
+
+OPS = ("acquire", "release", "transfer", "status")
+
+
+@dataclass
+class LeaseRequest:
+    op: str
+    source_id: int
+    name: str = ""
+    to: int | None = None
+
+    def to_bytes(self) -> bytes:
+        msg: dict[str, Any] = {"op": self.op, "source_id": self.source_id, "name": self.name}
+        if self.to is not None:
+            msg["to"] = self.to
+        return msgpack.packb(msg)
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "LeaseRequest":
+        """Parse a request; raises ValueError with the reason on anything malformed."""
+        try:
+            m = msgpack.unpackb(data, raw=False)
+        except Exception as exc:
+            raise ValueError(f"lease request is not msgpack: {exc}") from exc
+        if not isinstance(m, dict):
+            raise ValueError("lease request must be a map")
+        op, sid = m.get("op"), m.get("source_id")
+        if op not in OPS:
+            raise ValueError(f"unknown lease op {op!r} (one of {', '.join(OPS)})")
+        if not isinstance(sid, int) or not 0 <= sid <= 0xFFFF:
+            raise ValueError("source_id must be an integer in 0..65535")
+        to = m.get("to")
+        if to is not None and (not isinstance(to, int) or not 0 <= to <= 0xFFFF):
+            raise ValueError("to must be an integer in 0..65535")
+        return cls(op=op, source_id=sid, name=str(m.get("name", "")), to=to)
+
+
+@dataclass
+class LeaseReply:
+    ok: bool
+    holder: int | None
+    epoch: int
+    reason: str | None = None
+    holder_name: str | None = None
+
+    def to_bytes(self) -> bytes:
+        msg: dict[str, Any] = {"ok": self.ok, "holder": self.holder, "epoch": self.epoch}
+        if self.reason is not None:
+            msg["reason"] = self.reason
+        if self.holder_name is not None:
+            msg["holder_name"] = self.holder_name
+        return msgpack.packb(msg)
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "LeaseReply":
+        m = msgpack.unpackb(data, raw=False)
+        return cls(
+            ok=bool(m["ok"]),
+            holder=m.get("holder"),
+            epoch=int(m.get("epoch", 0)),
+            reason=m.get("reason"),
+            holder_name=m.get("holder_name"),
+        )

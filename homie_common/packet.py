@@ -1,0 +1,141 @@
+"""The 128-byte command packet of PROTOCOL.md v1: encode, and a decode that never raises.
+
+The layout is fixed by the wire contract, so it lives in one `struct.Struct` and one CRC;
+`decode` checks the reasons in the order PROTOCOL.md lists them and returns the first
+that applies, so a counter per reason tells an operator exactly what arrives broken.
+"""
+
+from __future__ import annotations
+
+import enum
+import struct
+import zlib
+from dataclasses import dataclass
+
+PACKET_SIZE = 128
+MAGIC = b"HM"
+VERSION = 1
+
+N_LOCO = 4
+N_ARMS = 14
+N_HANDS = 14
+HAND_MAX = 65535
+
+# Everything up to the CRC, then the CRC itself.
+_BODY = struct.Struct("<2sBBHHIQ4f14f14Hf")
+_CRC = struct.Struct("<I")
+_BODY_SIZE = _BODY.size  # 124
+assert _BODY_SIZE + _CRC.size == PACKET_SIZE
+
+# Index ranges of the unpacked body tuple.
+_LOCO = slice(7, 11)
+_ARMS = slice(11, 25)
+_HANDS = slice(25, 39)
+_WAIST = 39
+
+
+class Flag(enum.IntFlag):
+    ESTOP = 1 << 0
+    LOCO_VALID = 1 << 1
+    ARMS_VALID = 1 << 2
+    HANDS_VALID = 1 << 3
+    WAIST_VALID = 1 << 4
+    SOURCE_AUTO = 1 << 5
+
+
+RESERVED_FLAGS = 0b1100_0000
+ALL_VALID = Flag.LOCO_VALID | Flag.ARMS_VALID | Flag.HANDS_VALID | Flag.WAIST_VALID
+
+
+class RejectReason(enum.StrEnum):
+    """Why a packet was refused; the values are the counter names in the robot state."""
+
+    LENGTH = "length"
+    MAGIC = "magic"
+    VERSION = "version"
+    CRC = "crc"
+    FLAGS = "flags"
+    NONFINITE = "nonfinite"
+    STALE_SEQ = "stale_seq"
+    NOT_OWNER = "not_owner"
+
+
+@dataclass(slots=True)
+class CommandPacket:
+    """One decoded command. Units: m/s, rad/s, m, rad; hands normalized to 0..65535."""
+
+    flags: int = 0
+    source_id: int = 0
+    lease_epoch: int = 0
+    seq: int = 0
+    t_send_ns: int = 0
+    loco: tuple[float, ...] = (0.0,) * N_LOCO  # vx, vy, yaw_rate, height
+    arms: tuple[float, ...] = (0.0,) * N_ARMS
+    hands: tuple[int, ...] = (0,) * N_HANDS
+    waist_yaw: float = 0.0
+
+    def has(self, flag: Flag) -> bool:
+        return bool(self.flags & flag)
+
+
+def encode(p: CommandPacket) -> bytes:
+    """Pack a packet; raises ValueError for anything PROTOCOL.md would make the robot reject.
+
+    A sender must never emit a packet that is invalid by construction, so this is strict
+    where `decode` is forgiving.
+    """
+    if p.flags & RESERVED_FLAGS or not 0 <= p.flags <= 0xFF:
+        raise ValueError(f"flags {p.flags:#x}: bits 6-7 are reserved and must be 0")
+    if len(p.loco) != N_LOCO or len(p.arms) != N_ARMS or len(p.hands) != N_HANDS:
+        raise ValueError(
+            f"need {N_LOCO} loco, {N_ARMS} arm and {N_HANDS} hand values, "
+            f"got {len(p.loco)}, {len(p.arms)}, {len(p.hands)}"
+        )
+    total = sum(p.loco) + sum(p.arms) + p.waist_yaw
+    if total - total != 0.0:
+        raise ValueError("command values must be finite float32 (no NaN or infinity)")
+    try:
+        body = _BODY.pack(
+            MAGIC,
+            VERSION,
+            p.flags,
+            p.source_id,
+            p.lease_epoch,
+            p.seq & 0xFFFFFFFF,
+            p.t_send_ns,
+            *p.loco,
+            *p.arms,
+            *p.hands,
+            p.waist_yaw,
+        )
+    except (struct.error, OverflowError) as exc:
+        raise ValueError(f"field out of range for its wire type: {exc}") from exc
+    return body + _CRC.pack(zlib.crc32(body))
+
+
+def decode(data: bytes | bytearray | memoryview) -> CommandPacket | RejectReason:
+    """Return the packet, or the first reason (PROTOCOL.md order) it must be rejected.
+
+    Never raises, whatever the bytes: only length, magic, version, CRC, reserved flags and
+    finiteness are judged here; sequence and lease need the receiver's state.
+    """
+    if len(data) != PACKET_SIZE:
+        return RejectReason.LENGTH
+    data = bytes(data)
+    if data[0:2] != MAGIC:
+        return RejectReason.MAGIC
+    if data[2] != VERSION:
+        return RejectReason.VERSION
+    if zlib.crc32(data[:_BODY_SIZE]) != _CRC.unpack_from(data, _BODY_SIZE)[0]:
+        return RejectReason.CRC
+    if data[3] & RESERVED_FLAGS:
+        return RejectReason.FLAGS
+    f = _BODY.unpack_from(data)
+    loco = f[_LOCO]
+    arms = f[_ARMS]
+    waist = f[_WAIST]
+    # The sum of finite float32 values is finite in float64; any NaN or inf poisons it.
+    total = sum(loco) + sum(arms) + waist
+    if total - total != 0.0:
+        return RejectReason.NONFINITE
+    return CommandPacket(f[2], f[3], f[4], f[5], f[6], loco, arms, f[_HANDS], waist)

@@ -1,0 +1,118 @@
+"""The one way a homie program opens Zenoh: explicit endpoints, always closed.
+
+Zenoh 1.10 hangs on exit when a session with a callback subscriber is not closed
+(ZENOH.md §5), so programs get their session from `open_session` inside a `with` block
+and stop on SIGINT/SIGTERM through `ShutdownSignal`, never by dying mid-call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass
+class ZenohOptions:
+    """What the command line says about the Zenoh network."""
+
+    connect: list[str] = field(default_factory=list)
+    listen: list[str] = field(default_factory=list)
+    config_file: Path | None = None
+    scouting: bool = False
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> "ZenohOptions":
+        return cls(
+            connect=list(args.connect or []),
+            listen=list(args.listen or []),
+            config_file=args.zenoh_config,
+            scouting=args.scout,
+        )
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, *, role_default: str) -> None:
+    """Add --connect/--listen/--zenoh-config/--scout; `role_default` is shown in --help."""
+    g = parser.add_argument_group("zenoh network")
+    g.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"endpoint to connect to, repeatable (default: {role_default})",
+    )
+    g.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on, repeatable")
+    g.add_argument("--zenoh-config", type=Path, metavar="FILE", help="Zenoh JSON5 config; flags override it")
+    g.add_argument("--scout", action="store_true", help="enable multicast scouting (off by default: unreliable on Wi-Fi)")
+
+
+class SessionError(RuntimeError):
+    """A Zenoh session could not be opened; the message says why and what to do."""
+
+
+def build_config(opts: ZenohOptions) -> zenoh.Config:
+    if opts.config_file is not None:
+        if not opts.config_file.is_file():
+            raise SessionError(f"zenoh config {opts.config_file}: no such file")
+        try:
+            cfg = zenoh.Config.from_file(str(opts.config_file))
+        except Exception as exc:  # zenoh raises ZError with the parser's message
+            raise SessionError(f"zenoh config {opts.config_file}: {exc}") from exc
+    else:
+        cfg = zenoh.Config()
+        cfg.insert_json5("mode", '"peer"')
+    if opts.config_file is None or opts.scouting:
+        cfg.insert_json5("scouting/multicast/enabled", json.dumps(opts.scouting))
+    if opts.connect:
+        cfg.insert_json5("connect/endpoints", json.dumps(opts.connect))
+    if opts.listen:
+        cfg.insert_json5("listen/endpoints", json.dumps(opts.listen))
+    return cfg
+
+
+def open_session(opts: ZenohOptions) -> zenoh.Session:
+    """Open a session, turning Zenoh's errors (port taken, bad endpoint) into SessionError."""
+    cfg = build_config(opts)
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        text = str(exc)
+        if "Address already in use" in text:
+            where = ", ".join(opts.listen) or "the configured listen endpoint"
+            raise SessionError(
+                f"cannot listen on {where}: address already in use "
+                "(another homie-robot running? pick another with --listen tcp/127.0.0.1:PORT)"
+            ) from exc
+        raise SessionError(f"cannot open zenoh session: {text.split(' at /')[0]}") from exc
+
+
+class ShutdownSignal:
+    """SIGINT/SIGTERM set an event that every loop waits on, so sessions close in `finally`."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signum: int | None = None
+
+    def install(self) -> "ShutdownSignal":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, _frame: object) -> None:
+        self.signum = signum
+        self.event.set()
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        return self.event.wait(timeout)
+
+    def set(self) -> None:
+        self.event.set()

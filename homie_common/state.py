@@ -1,0 +1,110 @@
+"""The robot state message (PROTOCOL.md): a msgpack map, arrays as little-endian float32.
+
+`RobotState` is the typed view both sides use; `to_bytes`/`from_bytes` are the only
+places that know the wire names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+import numpy as np
+
+STATE_VERSION = 1
+MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen")
+_F32 = np.dtype("<f4")
+
+
+def pack_array(a: np.ndarray) -> bytes:
+    return np.ascontiguousarray(a, dtype=_F32).tobytes()
+
+
+def unpack_array(b: bytes | None) -> np.ndarray:
+    return np.frombuffer(b or b"", dtype=_F32).copy()
+
+
+@dataclass
+class CommandEcho:
+    """The last accepted packet's identity and times: what a latency probe reads."""
+
+    seq: int = 0
+    source_id: int = 0
+    t_send_ns: int = 0
+    t_recv_ns: int = 0
+
+
+@dataclass
+class RobotState:
+    robot: str
+    t_ns: int
+    mode: str
+    reason: str = ""
+    joint_names: list[str] | None = None
+    q: np.ndarray = field(default_factory=lambda: np.zeros(0, _F32))
+    dq: np.ndarray = field(default_factory=lambda: np.zeros(0, _F32))
+    q_target: np.ndarray = field(default_factory=lambda: np.zeros(0, _F32))
+    imu_quat: np.ndarray = field(default_factory=lambda: np.array([1, 0, 0, 0], _F32))
+    imu_gyro: np.ndarray = field(default_factory=lambda: np.zeros(3, _F32))
+    base_height: float = 0.0
+    cmd: CommandEcho | None = None
+    lease_holder: int | None = None
+    lease_epoch: int = 0
+    counters: dict[str, Any] = field(default_factory=dict)
+    latency: dict[str, int] = field(default_factory=dict)
+    loop: dict[str, int] = field(default_factory=dict)
+
+    def to_bytes(self) -> bytes:
+        msg: dict[str, Any] = {
+            "v": STATE_VERSION,
+            "robot": self.robot,
+            "t_ns": self.t_ns,
+            "mode": self.mode,
+            "reason": self.reason,
+            "q": pack_array(self.q),
+            "dq": pack_array(self.dq),
+            "q_target": pack_array(self.q_target),
+            "imu": {"quat": pack_array(self.imu_quat), "gyro": pack_array(self.imu_gyro)},
+            "base_height": float(self.base_height),
+            "cmd": None if self.cmd is None else vars(self.cmd),
+            "lease": {"holder": self.lease_holder, "epoch": self.lease_epoch},
+            "counters": self.counters,
+            "latency": self.latency,
+            "loop": self.loop,
+        }
+        if self.joint_names is not None:
+            msg["joint_names"] = self.joint_names
+        return msgpack.packb(msg, use_bin_type=True)
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> "RobotState":
+        """Parse a state message; raises ValueError on anything that is not one."""
+        try:
+            m = msgpack.unpackb(data, raw=False)
+        except Exception as exc:
+            raise ValueError(f"state is not msgpack: {exc}") from exc
+        if not isinstance(m, dict) or m.get("v") != STATE_VERSION:
+            raise ValueError(f"not a v{STATE_VERSION} state message")
+        imu = m.get("imu") or {}
+        lease = m.get("lease") or {}
+        cmd = m.get("cmd")
+        return cls(
+            robot=m["robot"],
+            t_ns=m["t_ns"],
+            mode=m["mode"],
+            reason=m.get("reason", ""),
+            joint_names=m.get("joint_names"),
+            q=unpack_array(m.get("q")),
+            dq=unpack_array(m.get("dq")),
+            q_target=unpack_array(m.get("q_target")),
+            imu_quat=unpack_array(imu.get("quat")),
+            imu_gyro=unpack_array(imu.get("gyro")),
+            base_height=m.get("base_height", 0.0),
+            cmd=None if cmd is None else CommandEcho(**cmd),
+            lease_holder=lease.get("holder"),
+            lease_epoch=lease.get("epoch", 0),
+            counters=m.get("counters", {}),
+            latency=m.get("latency", {}),
+            loop=m.get("loop", {}),
+        )

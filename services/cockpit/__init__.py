@@ -1,0 +1,1 @@
+"""homie-cockpit: the operator side."""

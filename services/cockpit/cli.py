@@ -1,0 +1,94 @@
+"""`homie-cockpit`: drive a robot from an input device over Zenoh."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from homie_cockpit.config import CockpitConfig
+from homie_cockpit.inputs import INPUTS, InputError, make_input
+from homie_cockpit.lease_client import LeaseError
+from homie_common.keys import check_id
+from homie_common.profiles import load_profile
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+
+log = logging.getLogger("homie.cockpit")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="homie-cockpit", description="Drive a homie robot from an input device.")
+    p.add_argument("--robot", default="g1a", help="robot id to drive (default g1a)")
+    p.add_argument(
+        "--input",
+        nargs="+",
+        metavar=("NAME", "ARG"),
+        default=["keyboard"],
+        help=f"input device: {' | '.join(INPUTS)}; `script FILE` replays a script (default keyboard)",
+    )
+    p.add_argument("--rate", type=float, default=250.0, help="packets per second (default 250)")
+    p.add_argument("--source-id", type=int, help="this cockpit's source id, 0..65535 (default random)")
+    p.add_argument("--name", default="cockpit", help="name shown to other operators")
+    p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
+    p.add_argument("--lease-wait", type=float, default=10.0, help="seconds to wait for the robot (default 10)")
+    p.add_argument("--stats-json", type=Path, help="write a JSON summary of what was sent on exit")
+    p.add_argument("-v", "--verbose", action="store_true")
+    add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    name, *rest = args.input
+    if len(rest) > 1:
+        print(f"homie-cockpit: error: --input {name} takes at most one argument", file=sys.stderr)
+        return 2
+    try:
+        check_id("robot", args.robot)
+        cfg_kwargs = {} if args.source_id is None else {"source_id": args.source_id}
+        cfg = CockpitConfig(
+            robot=args.robot,
+            profile=args.profile,
+            rate_hz=args.rate,
+            name=args.name,
+            lease_wait_s=args.lease_wait,
+            **cfg_kwargs,
+        )
+        profile = load_profile(cfg.profile)
+        device = make_input(name, rest[0] if rest else None, profile)
+        zopts = ZenohOptions.from_args(args)
+        if not zopts.connect and zopts.config_file is None:
+            zopts.connect = [DEFAULT_ENDPOINT]
+        shutdown = ShutdownSignal().install()
+        session = open_session(zopts)
+    except (InputError, SessionError, ValueError) as exc:
+        print(f"homie-cockpit: error: {exc}", file=sys.stderr)
+        return 2
+    from homie_cockpit.cockpit import run_cockpit
+    from homie_cockpit.status import StatusLine
+
+    try:
+        stats = run_cockpit(cfg, profile, device, session, shutdown, StatusLine())
+    except LeaseError as exc:
+        print(f"homie-cockpit: error: {exc}", file=sys.stderr)
+        return 3
+    finally:
+        session.close()
+    log.info(
+        "sent %d packets in %.2f s (%.1f Hz, %d overruns), ended by %s",
+        stats.sent, stats.duration_s, stats.sent / max(stats.duration_s, 1e-9), stats.overruns, stats.ended_by,
+    )
+    if args.stats_json:
+        args.stats_json.write_text(json.dumps(stats.to_dict(), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

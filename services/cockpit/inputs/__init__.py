@@ -1,0 +1,68 @@
+"""Input devices behind one seam: the sender loop never asks which device it holds.
+
+A device turns "now" into a `TeleopFrame`; it is registered by name in `INPUTS` and
+chosen with `homie-cockpit --input NAME [ARG]`. A new device is one module and one row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from homie_common.profiles import RobotProfile
+
+
+@dataclass
+class TeleopFrame:
+    """What the operator commands right now; a group left None is not sent (VALID clear)."""
+
+    loco: np.ndarray | None = None  # vx, vy, yaw_rate, height
+    arms: np.ndarray | None = None  # 14 rad, G1 arm order
+    hands: np.ndarray | None = None  # 14 rad, packet hand order
+    waist_yaw: float | None = None
+    estop: bool = False
+
+
+class InputDevice(Protocol):
+    name: str
+
+    def start(self) -> None: ...
+
+    def read(self, t: float) -> TeleopFrame | None:
+        """The frame at `t` seconds since sending began; None once the input has ended."""
+
+    def close(self) -> None: ...
+
+
+class InputError(RuntimeError):
+    """An input device cannot start; the message says which and why."""
+
+
+def _script(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.inputs.script import ScriptInput
+
+    if not arg:
+        raise InputError("--input script needs a FILE")
+    return ScriptInput.load(arg, profile)
+
+
+def _keyboard(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.inputs.keyboard import KeyboardInput
+
+    return KeyboardInput(profile)
+
+
+INPUTS: dict[str, Callable[[str | None, RobotProfile], InputDevice]] = {
+    "script": _script,
+    "keyboard": _keyboard,
+}
+
+
+def make_input(name: str, arg: str | None, profile: RobotProfile) -> InputDevice:
+    try:
+        factory = INPUTS[name]
+    except KeyError:
+        raise InputError(f"unknown input {name!r} (available: {', '.join(INPUTS)})") from None
+    return factory(arg, profile)

@@ -1,0 +1,44 @@
+"""Asking the robot for its lease over `homie/<robot>/lease`."""
+
+from __future__ import annotations
+
+import time
+
+import zenoh
+
+from homie_common.keys import RobotKeys
+from homie_common.lease import LeaseReply, LeaseRequest
+
+
+class LeaseError(RuntimeError):
+    pass
+
+
+def lease_request(session: zenoh.Session, keys: RobotKeys, req: LeaseRequest, timeout: float = 1.0) -> LeaseReply | None:
+    """One request; None when no robot answered."""
+    for reply in session.get(keys.lease, payload=req.to_bytes(), timeout=timeout):
+        if reply.ok is not None:
+            return LeaseReply.from_bytes(reply.ok.payload.to_bytes())
+    return None
+
+
+def acquire(session: zenoh.Session, keys: RobotKeys, source_id: int, name: str, wait_s: float, stop) -> LeaseReply:
+    """Acquire, retrying while the robot is not up yet or has not seen our token.
+
+    Raises LeaseError when the robot refuses for good (someone else holds it) or when no
+    robot answered within `wait_s`.
+    """
+    deadline = time.monotonic() + wait_s
+    last: LeaseReply | None = None
+    while not stop.is_set():
+        last = lease_request(session, keys, LeaseRequest("acquire", source_id, name))
+        if last is not None and last.ok:
+            return last
+        if last is not None and last.holder is not None:
+            raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
+        if time.monotonic() > deadline:
+            break
+        stop.wait(0.1)
+    if last is None:
+        raise LeaseError(f"no robot {keys.robot!r} answered on {keys.lease} within {wait_s:g} s (is homie-robot running?)")
+    raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")

@@ -1,0 +1,72 @@
+"""The operator's status line: send rate, robot mode and command latency read back from state."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import zenoh
+
+from homie_common.keys import RobotKeys
+from homie_common.state import RobotState
+
+
+class StateWatch:
+    """Latest robot state only (RingChannel(1)): a slow display never builds a backlog."""
+
+    def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
+        self._sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
+        self.latest: RobotState | None = None
+        self.bad = 0
+
+    def poll(self) -> RobotState | None:
+        sample = self._sub.try_recv()
+        if sample is not None:
+            try:
+                self.latest = RobotState.from_bytes(sample.payload.to_bytes())
+            except (ValueError, KeyError, TypeError):
+                self.bad += 1
+        return self.latest
+
+
+def format_status(rate_hz: float, sent: int, state: RobotState | None) -> str:
+    if state is None:
+        return f"sending {rate_hz:6.1f} Hz ({sent} sent) | robot: no state yet"
+    lat = state.latency
+    latency = (
+        f"latency p50 {lat['p50_ns'] / 1e6:.2f} ms p99 {lat['p99_ns'] / 1e6:.2f} ms"
+        if lat.get("n")
+        else "latency -"
+    )
+    c = state.counters
+    rejected = sum((c.get("rejected") or {}).values())
+    return (
+        f"sending {rate_hz:6.1f} Hz ({sent} sent) | robot {state.mode} ({state.reason}) | {latency} | "
+        f"accepted {c.get('accepted', 0)} rejected {rejected}"
+    )
+
+
+class StatusLine:
+    """Rewrites one line on a terminal; prints a line every few seconds otherwise."""
+
+    def __init__(self, stream=sys.stderr, period_s: float | None = None) -> None:
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.period_s = period_s if period_s is not None else (0.25 if self.tty else 2.0)
+        self._next = 0.0
+
+    def show(self, text: str, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now < self._next:
+            return
+        self._next = now + self.period_s
+        if self.tty:
+            self.stream.write("\r\x1b[2K" + text)
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def end(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()

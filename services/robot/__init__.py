@@ -1,0 +1,1 @@
+"""homie-robot: the only arbiter of what the robot's motors do."""

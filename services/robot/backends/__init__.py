@@ -1,0 +1,65 @@
+"""Robot backends behind one seam: the control loop never asks which one it drives.
+
+A backend is registered by name in `BACKENDS`; `homie-robot --sim` picks "sim". A new
+backend (the real G1 through its SDK, another simulator) is one module and one row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Protocol
+
+import numpy as np
+
+from homie_common.profiles import RobotProfile
+
+
+@dataclass
+class BackendReading:
+    """Proprioception in the profile's joint order."""
+
+    q: np.ndarray
+    dq: np.ndarray
+    imu_quat: np.ndarray  # wxyz, pelvis
+    imu_gyro: np.ndarray  # rad/s, pelvis frame
+    base_height: float  # m, pelvis above the floor
+    sim_time: float
+
+
+class RobotBackend(Protocol):
+    profile: RobotProfile
+
+    def set_targets(self, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
+        """PD targets and gains for every joint, applied at the backend's own PD rate."""
+
+    def step(self, dt: float) -> None:
+        """Advance one control period (a simulator integrates; hardware just sends)."""
+
+    def read(self) -> BackendReading: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass
+class BackendOptions:
+    harness: bool = True
+    headless: bool = True
+
+
+def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
+    from homie_robot.backends.mujoco_sim import MujocoBackend
+
+    return MujocoBackend(profile, harness=opts.harness)
+
+
+BACKENDS: dict[str, Callable[[RobotProfile, BackendOptions], RobotBackend]] = {
+    "sim": _make_sim,
+}
+
+
+def make_backend(name: str, profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
+    try:
+        factory = BACKENDS[name]
+    except KeyError:
+        raise ValueError(f"unknown robot backend {name!r} (available: {', '.join(BACKENDS)})") from None
+    return factory(profile, opts)

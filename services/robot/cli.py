@@ -1,0 +1,86 @@
+"""`homie-robot`: run one robot (simulated or real) as a Zenoh process."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from homie_common.keys import check_id
+from homie_common.profiles import load_profile
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_robot.assets import AssetError
+from homie_robot.backends import BackendOptions, make_backend
+from homie_robot.config import RobotServiceConfig
+
+log = logging.getLogger("homie.robot")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="homie-robot", description="Run a homie robot service (MuJoCo G1 with --sim).")
+    p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware")
+    p.add_argument("--robot", default="g1a", help="robot id, the key prefix homie/<robot>/ (default g1a)")
+    p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
+    p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
+    p.add_argument(
+        "--harness",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="sim: elastic band holding the pelvis up (default on until a walking policy ships)",
+    )
+    p.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
+    p.add_argument("--max-vel", type=float, default=3.0, help="upper-body target velocity limit, rad/s (default 3)")
+    p.add_argument("-v", "--verbose", action="store_true")
+    add_zenoh_args(p, role_default=f"listen on {DEFAULT_ENDPOINT}")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    if not args.sim:
+        print("homie-robot: error: no real-robot backend yet; run with --sim", file=sys.stderr)
+        return 2
+    try:
+        check_id("robot", args.robot)
+        cfg = RobotServiceConfig(
+            robot=args.robot,
+            profile=args.profile,
+            backend="sim",
+            speed=args.speed,
+            watchdog_s=args.watchdog_ms / 1000.0,
+            upper_body_max_vel=args.max_vel,
+            harness=args.harness,
+        )
+        profile = load_profile(cfg.profile)
+        backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness))
+        zopts = ZenohOptions.from_args(args)
+        if not zopts.listen and zopts.config_file is None:
+            zopts.listen = [DEFAULT_ENDPOINT]
+        shutdown = ShutdownSignal().install()
+        session = open_session(zopts)
+    except (AssetError, SessionError, ValueError) as exc:
+        print(f"homie-robot: error: {exc}", file=sys.stderr)
+        return 2
+    from homie_robot.service import RobotService
+
+    try:
+        log.info(
+            "%s: %s backend, %s, %.0f Hz control x%.2g speed, harness %s",
+            cfg.robot, cfg.backend, ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
+            "on" if cfg.harness else "off",
+        )
+        RobotService(cfg, profile, backend, session, shutdown).run()
+    finally:
+        session.close()
+        backend.close()
+    log.info("%s: stopped", cfg.robot)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

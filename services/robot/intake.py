@@ -1,0 +1,113 @@
+"""Command intake: every received packet is judged here, and only accepted ones count.
+
+Runs on the receive thread, once per packet. A rejected packet touches nothing but its
+counter; an accepted one replaces `latest`, which the control loop reads once per tick.
+Clamping is judged per packet here so `clamped` counts packets, as PROTOCOL.md says.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from homie_common.packet import CommandPacket, Flag, RejectReason, decode
+from homie_common.profiles import RobotProfile
+from homie_common.stats import LatencyWindow
+from homie_robot.lease import LeaseArbiter
+
+SEQ_MOD = 1 << 32
+SEQ_HALF = 1 << 31
+
+
+def seq_newer(seq: int, last: int) -> bool:
+    """True if `seq` comes after `last` in 32-bit serial arithmetic (RFC 1982 style)."""
+    d = (seq - last) % SEQ_MOD
+    return 0 < d < SEQ_HALF
+
+
+@dataclass
+class AcceptedCommand:
+    """An accepted packet, with its fields clamped to the robot's limits."""
+
+    packet: CommandPacket
+    t_recv_ns: int
+    mono_ns: int
+    loco: np.ndarray
+    arms: np.ndarray
+    hands: np.ndarray  # rad
+    waist_yaw: float
+
+
+@dataclass
+class IntakeCounters:
+    accepted: int = 0
+    rejected: dict[str, int] = field(default_factory=lambda: {r.value: 0 for r in RejectReason})
+    clamped: int = 0
+
+    def as_dict(self) -> dict:
+        return {"accepted": self.accepted, "rejected": dict(self.rejected), "clamped": self.clamped}
+
+
+class CommandIntake:
+    def __init__(self, profile: RobotProfile, lease: LeaseArbiter) -> None:
+        self.profile = profile
+        self.lease = lease
+        self.counters = IntakeCounters()
+        self.latency = LatencyWindow()
+        self.latest: AcceptedCommand | None = None
+        self._lock = threading.Lock()
+        self._last_seq: int | None = None
+        self._seq_epoch: int | None = None
+        self._arm_lo = profile.lower[profile.arm_idx]
+        self._arm_hi = profile.upper[profile.arm_idx]
+        self._loco_lo = profile.loco.lower()
+        self._loco_hi = profile.loco.upper()
+        w = profile.waist_yaw_idx
+        self._waist_lo, self._waist_hi = profile.lower[w], profile.upper[w]
+
+    def offer(self, data: bytes, t_recv_ns: int | None = None) -> RejectReason | None:
+        """Judge one payload; returns the rejection reason, or None if accepted."""
+        t_recv_ns = time.time_ns() if t_recv_ns is None else t_recv_ns
+        result = decode(data)
+        with self._lock:
+            if isinstance(result, RejectReason):
+                return self._reject(result)
+            p = result
+            if not self.lease.allows(p.source_id, p.lease_epoch):
+                return self._reject(RejectReason.NOT_OWNER)
+            if self._seq_epoch != self.lease.epoch:
+                self._seq_epoch, self._last_seq = self.lease.epoch, None
+            if self._last_seq is not None and not seq_newer(p.seq, self._last_seq):
+                return self._reject(RejectReason.STALE_SEQ)
+            self._last_seq = p.seq
+            self.counters.accepted += 1
+            self.latency.add(t_recv_ns, t_recv_ns - p.t_send_ns)
+            self.latest = self._clamp(p, t_recv_ns)
+        return None
+
+    def _reject(self, reason: RejectReason) -> RejectReason:
+        self.counters.rejected[reason.value] += 1
+        return reason
+
+    def _clamp(self, p: CommandPacket, t_recv_ns: int) -> AcceptedCommand:
+        loco_raw = np.array(p.loco)
+        arms_raw = np.array(p.arms)
+        loco = np.clip(loco_raw, self._loco_lo, self._loco_hi)
+        arms = np.clip(arms_raw, self._arm_lo, self._arm_hi)
+        waist = min(max(p.waist_yaw, self._waist_lo), self._waist_hi)
+        clamped = (
+            (p.has(Flag.LOCO_VALID) and not np.array_equal(loco, loco_raw))
+            or (p.has(Flag.ARMS_VALID) and not np.array_equal(arms, arms_raw))
+            or (p.has(Flag.WAIST_VALID) and waist != p.waist_yaw)
+        )
+        if clamped:
+            self.counters.clamped += 1
+        hands = self.profile.hands_from_wire(p.hands)  # in range by construction of the u16 encoding
+        return AcceptedCommand(p, t_recv_ns, time.monotonic_ns(), loco, arms, hands, waist)
+
+    def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
+        with self._lock:
+            return self.latest, self.counters.as_dict()
