@@ -20,6 +20,7 @@ from homie_robot.lease import LeaseArbiter
 
 SEQ_MOD = 1 << 32
 SEQ_HALF = 1 << 31
+CLAMP_TOLERANCE = 1e-6  # rad, m, m/s: well above float32 rounding of values near 1
 
 
 def seq_newer(seq: int, last: int) -> bool:
@@ -98,10 +99,12 @@ class CommandIntake:
         loco = np.clip(loco_raw, self._loco_lo, self._loco_hi)
         arms = np.clip(arms_raw, self._arm_lo, self._arm_hi)
         waist = min(max(p.waist_yaw, self._waist_lo), self._waist_hi)
+        # float32 rounding puts a limit sent exactly (0.74 m) a hair outside it: not a clamp.
+        tol = CLAMP_TOLERANCE
         clamped = (
-            (p.has(Flag.LOCO_VALID) and not np.array_equal(loco, loco_raw))
-            or (p.has(Flag.ARMS_VALID) and not np.array_equal(arms, arms_raw))
-            or (p.has(Flag.WAIST_VALID) and waist != p.waist_yaw)
+            (p.has(Flag.LOCO_VALID) and np.abs(loco - loco_raw).max() > tol)
+            or (p.has(Flag.ARMS_VALID) and np.abs(arms - arms_raw).max() > tol)
+            or (p.has(Flag.WAIST_VALID) and abs(waist - p.waist_yaw) > tol)
         )
         if clamped:
             self.counters.clamped += 1

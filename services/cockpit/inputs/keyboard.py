@@ -40,12 +40,14 @@ class KeyboardInput:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._saved: list | None = None
+        self._thread: threading.Thread | None = None
 
     def start(self) -> None:
         self._saved = termios.tcgetattr(self.fd)
         tty.setcbreak(self.fd)
         print(f"keyboard: {HELP}", file=sys.stderr)
-        threading.Thread(target=self._read_keys, name="keyboard", daemon=True).start()
+        self._thread = threading.Thread(target=self._read_keys, name="keyboard", daemon=True)
+        self._thread.start()
 
     def _read_keys(self) -> None:
         while not self._stop.is_set():
@@ -88,6 +90,8 @@ class KeyboardInput:
 
     def close(self) -> None:
         self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
         if self._saved is not None:
             termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
             self._saved = None

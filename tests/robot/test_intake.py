@@ -1,0 +1,103 @@
+"""Packet validation at the robot: reasons counted, rejected packets never change a target."""
+
+import numpy as np
+import pytest
+
+from homie_common.keys import source_instance
+from homie_common.lease import LeaseRequest
+from homie_common.packet import ALL_VALID, CommandPacket, Flag, encode
+from homie_robot.intake import CommandIntake, seq_newer
+from homie_robot.lease import LeaseArbiter
+
+
+def holder_intake(g1, source_id=11):
+    lease = LeaseArbiter()
+    lease.token_appeared(source_instance(source_id))
+    assert lease.handle(LeaseRequest("acquire", source_id, "test")).ok
+    return CommandIntake(g1, lease), lease
+
+
+def pkt(seq, source_id=11, epoch=1, **kw):
+    kw.setdefault("flags", int(ALL_VALID))
+    kw.setdefault("loco", (0.0, 0.0, 0.0, 0.74))
+    return encode(CommandPacket(source_id=source_id, lease_epoch=epoch, seq=seq, t_send_ns=1, **kw))
+
+
+@pytest.mark.parametrize(
+    "seq, last, newer",
+    [(1, 0, True), (0, 0, False), (0, 1, False), (0, 2**32 - 1, True), (5, 2**32 - 3, True),
+     (2**32 - 3, 5, False), (2**31 - 1, 0, True), (2**31, 0, False)],
+)
+def test_seq_serial_arithmetic_wraps(seq, last, newer):
+    assert seq_newer(seq, last) is newer
+
+
+def test_accepts_in_order_and_rejects_duplicates_replays_reorders(g1):
+    intake, _ = holder_intake(g1)
+    assert intake.offer(pkt(10)) is None
+    assert intake.offer(pkt(11)) is None
+    assert intake.offer(pkt(11)) == "stale_seq"  # duplicate
+    assert intake.offer(pkt(5)) == "stale_seq"  # replay / reorder
+    assert intake.offer(pkt(13)) is None  # a gap (loss) is fine
+    c = intake.counters
+    assert c.accepted == 3 and c.rejected["stale_seq"] == 2
+
+
+def test_seq_accepted_across_wraparound(g1):
+    intake, _ = holder_intake(g1)
+    for seq in (2**32 - 2, 2**32 - 1, 0, 1):
+        assert intake.offer(pkt(seq)) is None
+
+
+def test_non_holder_and_wrong_epoch_rejected(g1):
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(1, source_id=99)) == "not_owner"
+    assert intake.offer(pkt(2, epoch=lease.epoch + 1)) == "not_owner"
+    assert intake.latest is None and intake.counters.rejected["not_owner"] == 2
+
+
+def test_rejected_packet_never_changes_latest(g1):
+    intake, _ = holder_intake(g1)
+    assert intake.offer(pkt(1, arms=(0.2,) * 14)) is None
+    before = intake.latest
+    bad = bytearray(pkt(2, arms=(1.0,) * 14))
+    bad[40] ^= 0xFF
+    assert intake.offer(bytes(bad)) == "crc"
+    assert intake.offer(pkt(3, arms=(1.0,) * 14, source_id=5)) == "not_owner"
+    assert intake.offer(b"junk") == "length"
+    assert intake.latest is before
+    np.testing.assert_allclose(intake.latest.arms, 0.2, atol=1e-6)
+
+
+def test_new_epoch_resets_sequence_window(g1):
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(1000)) is None
+    lease.handle(LeaseRequest("release", 11))
+    assert lease.handle(LeaseRequest("acquire", 11)).ok
+    assert intake.offer(pkt(0, epoch=lease.epoch)) is None  # a restarted cockpit starts at 0
+
+
+def test_out_of_range_values_are_clamped_and_counted(g1):
+    intake, _ = holder_intake(g1)
+    assert intake.offer(pkt(1, loco=(5.0, 0.0, 0.0, 2.0), arms=(10.0,) * 14)) is None
+    cmd = intake.latest
+    assert cmd.loco[0] == g1.loco.vx[1] and cmd.loco[3] == g1.loco.height[1]
+    np.testing.assert_allclose(cmd.arms, g1.upper[g1.arm_idx])
+    assert intake.counters.clamped == 1
+    assert intake.offer(pkt(2)) is None
+    assert intake.counters.clamped == 1
+
+
+def test_out_of_range_in_an_invalid_group_is_not_counted(g1):
+    intake, _ = holder_intake(g1)
+    flags = int(Flag.LOCO_VALID)
+    assert intake.offer(pkt(1, flags=flags, arms=(10.0,) * 14)) is None
+    assert intake.counters.clamped == 0
+
+
+def test_hands_decoded_over_joint_range(g1):
+    intake, _ = holder_intake(g1)
+    assert intake.offer(pkt(1, hands=(0,) * 7 + (65535,) * 7)) is None
+    h = intake.latest.hands
+    np.testing.assert_allclose(h[:7], g1.lower[g1.hand_idx][:7])
+    np.testing.assert_allclose(h[7:], g1.upper[g1.hand_idx][7:])

@@ -1,0 +1,88 @@
+"""The lease arbiter: one holder, epochs, liveliness."""
+
+from homie_common.lease import LeaseReply, LeaseRequest
+from homie_robot.lease import LeaseArbiter
+
+
+def arbiter(*alive):
+    a = LeaseArbiter()
+    for s in alive:
+        a.token_appeared(str(s))
+    return a
+
+
+def test_acquire_free_lease_bumps_epoch():
+    a = arbiter(1)
+    r = a.handle(LeaseRequest("acquire", 1, "op1"))
+    assert r.ok and r.holder == 1 and r.epoch == 1 and r.holder_name == "op1"
+    again = a.handle(LeaseRequest("acquire", 1, "op1"))
+    assert again.ok and again.epoch == 1  # no change, no bump
+
+
+def test_second_source_refused_while_held():
+    a = arbiter(1, 2)
+    a.handle(LeaseRequest("acquire", 1, "op1"))
+    r = a.handle(LeaseRequest("acquire", 2, "op2"))
+    assert not r.ok and r.holder == 1 and "op1" in r.reason
+    assert a.allows(1, 1) and not a.allows(2, 1)
+
+
+def test_acquire_needs_liveliness_token():
+    a = arbiter()
+    r = a.handle(LeaseRequest("acquire", 1))
+    assert not r.ok and r.holder is None and "liveliness" in r.reason
+
+
+def test_release_only_by_holder():
+    a = arbiter(1, 2)
+    a.handle(LeaseRequest("acquire", 1))
+    assert not a.handle(LeaseRequest("release", 2)).ok
+    r = a.handle(LeaseRequest("release", 1))
+    assert r.ok and r.holder is None and r.epoch == 2
+
+
+def test_transfer_to_live_source():
+    a = arbiter(1, 2)
+    a.handle(LeaseRequest("acquire", 1))
+    assert not a.handle(LeaseRequest("transfer", 1, to=3)).ok
+    r = a.handle(LeaseRequest("transfer", 1, to=2))
+    assert r.ok and r.holder == 2 and r.epoch == 2
+
+
+def test_holder_token_gone_lapses_lease():
+    a = arbiter(1, 2)
+    a.handle(LeaseRequest("acquire", 1))
+    assert not a.token_gone("2")
+    assert a.holder == 1
+    assert a.token_gone("1")
+    assert a.holder is None and a.epoch == 2
+    assert not a.allows(1, 1)
+
+
+def test_status_and_wire_round_trip():
+    a = arbiter(1)
+    a.handle(LeaseRequest("acquire", 1, "op"))
+    r = LeaseReply.from_bytes(a.handle(LeaseRequest("status", 9)).to_bytes())
+    assert r == LeaseReply(True, 1, 1, None, "op")
+    req = LeaseRequest.from_bytes(LeaseRequest("transfer", 1, "x", to=2).to_bytes())
+    assert req == LeaseRequest("transfer", 1, "x", 2)
+
+
+def test_malformed_requests_rejected_with_reason():
+    import msgpack
+    import pytest
+
+    for data, match in [
+        (b"\xc1", "msgpack"),
+        (msgpack.packb([1, 2]), "map"),
+        (msgpack.packb({"op": "steal", "source_id": 1}), "unknown lease op"),
+        (msgpack.packb({"op": "acquire", "source_id": 70000}), "source_id"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            LeaseRequest.from_bytes(data)
+
+
+def test_epoch_wraps_at_16_bits():
+    a = arbiter(1)
+    a.epoch = 0xFFFF
+    assert a.handle(LeaseRequest("acquire", 1)).epoch == 0
