@@ -32,6 +32,7 @@ _LOCO = slice(7, 11)
 _ARMS = slice(11, 25)
 _HANDS = slice(25, 39)
 _WAIST = 39
+_FLOATS = slice(7, 25)  # loco and arms, contiguous
 
 
 class Flag(enum.IntFlag):
@@ -131,11 +132,8 @@ def decode(data: bytes | bytearray | memoryview) -> CommandPacket | RejectReason
     if data[3] & RESERVED_FLAGS:
         return RejectReason.FLAGS
     f = _BODY.unpack_from(data)
-    loco = f[_LOCO]
-    arms = f[_ARMS]
-    waist = f[_WAIST]
     # The sum of finite float32 values is finite in float64; any NaN or inf poisons it.
-    total = sum(loco) + sum(arms) + waist
+    total = sum(f[_FLOATS]) + f[_WAIST]
     if total - total != 0.0:
         return RejectReason.NONFINITE
-    return CommandPacket(f[2], f[3], f[4], f[5], f[6], loco, arms, f[_HANDS], waist)
+    return CommandPacket(f[2], f[3], f[4], f[5], f[6], f[_LOCO], f[_ARMS], f[_HANDS], f[_WAIST])

@@ -15,6 +15,7 @@ import numpy as np
 STATE_VERSION = 1
 MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen")
 _F32 = np.dtype("<f4")
+_I32 = np.dtype("<i4")
 
 
 def pack_array(a: np.ndarray) -> bytes:
@@ -52,7 +53,9 @@ class RobotState:
     lease_holder: int | None = None
     lease_epoch: int = 0
     counters: dict[str, Any] = field(default_factory=dict)
-    latency: dict[str, int] = field(default_factory=dict)
+    latency: dict[str, int] = field(default_factory=dict)  # summary of the samples below
+    # Once a second: t_recv - t_send (µs) of every packet accepted since the previous one.
+    latency_samples_us: np.ndarray | None = None
     loop: dict[str, int] = field(default_factory=dict)
 
     def to_bytes(self) -> bytes:
@@ -75,6 +78,8 @@ class RobotState:
         }
         if self.joint_names is not None:
             msg["joint_names"] = self.joint_names
+        if self.latency_samples_us is not None:
+            msg["latency_samples_us"] = np.ascontiguousarray(self.latency_samples_us, dtype=_I32).tobytes()
         return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
@@ -106,5 +111,8 @@ class RobotState:
             lease_epoch=lease.get("epoch", 0),
             counters=m.get("counters", {}),
             latency=m.get("latency", {}),
+            latency_samples_us=(
+                np.frombuffer(m["latency_samples_us"], dtype=_I32).copy() if "latency_samples_us" in m else None
+            ),
             loop=m.get("loop", {}),
         )

@@ -1,7 +1,8 @@
-"""Cheap rolling latency statistics, kept on in normal use.
+"""Cheap latency bookkeeping, kept on in normal use.
 
-Appending is O(1) into a preallocated ring; percentiles are computed only when asked
-(once per second by the robot), so the receive path pays one array store per packet.
+The receive path pays one array store per packet into a preallocated ring; once per
+second the owner drains what arrived since the last drain, publishes the raw samples
+(so a probe can pool exact percentiles over a whole run) and a summary of them.
 """
 
 from __future__ import annotations
@@ -9,26 +10,32 @@ from __future__ import annotations
 import numpy as np
 
 
-class LatencyWindow:
-    """Latencies (ns) of the last `window_ns` of samples, up to `capacity` of them."""
+class LatencyLog:
+    """Latencies (ns) since the last `drain`, up to `capacity`; older ones are counted as lost."""
 
-    def __init__(self, window_ns: int = 1_000_000_000, capacity: int = 4096) -> None:
-        self.window_ns = window_ns
+    def __init__(self, capacity: int = 8192) -> None:
         self._lat = np.zeros(capacity, dtype=np.int64)
-        self._at = np.zeros(capacity, dtype=np.int64)
         self._n = 0
+        self._drained = 0
+        self.overwritten = 0
 
-    def add(self, at_ns: int, latency_ns: int) -> None:
-        i = self._n % len(self._lat)
-        self._lat[i] = latency_ns
-        self._at[i] = at_ns
+    def add(self, latency_ns: int) -> None:
+        self._lat[self._n % len(self._lat)] = latency_ns
         self._n += 1
 
-    def summary(self, now_ns: int) -> dict[str, int]:
-        """{n, p50_ns, p99_ns, max_ns} over the window ending at `now_ns`; n = 0 if empty."""
-        filled = min(self._n, len(self._lat))
-        recent = self._lat[:filled][self._at[:filled] >= now_ns - self.window_ns]
-        if recent.size == 0:
-            return {"n": 0}
-        p50, p99 = np.percentile(recent, [50, 99])
-        return {"n": int(recent.size), "p50_ns": int(p50), "p99_ns": int(p99), "max_ns": int(recent.max())}
+    def drain(self) -> np.ndarray:
+        """Samples added since the previous drain, oldest first."""
+        n, cap = self._n, len(self._lat)
+        start = max(self._drained, n - cap)
+        self.overwritten += start - self._drained
+        idx = np.arange(start, n) % cap
+        self._drained = n
+        return self._lat[idx].copy()
+
+
+def summarize(lat_ns: np.ndarray) -> dict[str, int]:
+    """{n, p50_ns, p99_ns, max_ns}; just {n: 0} when empty."""
+    if lat_ns.size == 0:
+        return {"n": 0}
+    p50, p99 = np.percentile(lat_ns, [50, 99])
+    return {"n": int(lat_ns.size), "p50_ns": int(p50), "p99_ns": int(p99), "max_ns": int(lat_ns.max())}

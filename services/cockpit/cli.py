@@ -33,6 +33,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="cockpit", help="name shown to other operators")
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--lease-wait", type=float, default=10.0, help="seconds to wait for the robot (default 10)")
+    p.add_argument(
+        "--rt-priority", type=int, default=10,
+        help="SCHED_FIFO priority of the sender and Zenoh threads, 0 to disable (default 10)",
+    )
     p.add_argument("--stats-json", type=Path, help="write a JSON summary of what was sent on exit")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
@@ -59,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
             rate_hz=args.rate,
             name=args.name,
             lease_wait_s=args.lease_wait,
+            rt_priority=args.rt_priority,
             **cfg_kwargs,
         )
         profile = load_profile(cfg.profile)

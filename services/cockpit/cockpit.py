@@ -18,6 +18,7 @@ from homie_common.keys import RobotKeys, source_instance
 from homie_common.lease import LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop, RateMeter
+from homie_common.realtime import RealtimePromoter
 from homie_common.session import ShutdownSignal
 
 log = logging.getLogger("homie.cockpit")
@@ -55,6 +56,8 @@ def run_cockpit(
     builder.epoch = reply.epoch
     log.info("lease acquired on %s: source %d, epoch %d", cfg.robot, cfg.source_id, reply.epoch)
 
+    realtime = RealtimePromoter(cfg.rt_priority)  # the sender loop included: it is the clock
+    realtime.refresh()
     loop = RateLoop(cfg.rate_hz, stop=shutdown.event)
     sent, first_ns, last_ns, ended_by = 0, 0, 0, "signal"
     device.start()
@@ -70,6 +73,8 @@ def run_cockpit(
             last_ns = time.time_ns()
             first_ns = first_ns or last_ns
             sent += 1
+            if sent % 1000 == 0:
+                realtime.refresh()  # Zenoh may have started threads since
             if status is not None:
                 meter.tick()
                 status.show(format_status(meter.rate(), sent, watch.poll()))

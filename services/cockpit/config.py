@@ -18,6 +18,7 @@ class CockpitConfig:
     source_id: int = field(default_factory=random_source_id)
     name: str = "cockpit"
     lease_wait_s: float = 10.0
+    rt_priority: int = 10  # SCHED_FIFO for the sender and Zenoh threads; 0 = off
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= 2000:

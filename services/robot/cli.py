@@ -30,6 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
     p.add_argument("--max-vel", type=float, default=3.0, help="upper-body target velocity limit, rad/s (default 3)")
+    p.add_argument(
+        "--rt-priority", type=int, default=10,
+        help="SCHED_FIFO priority of the communication threads, 0 to disable (default 10)",
+    )
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=f"listen on {DEFAULT_ENDPOINT}")
     return p
@@ -55,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
             watchdog_s=args.watchdog_ms / 1000.0,
             upper_body_max_vel=args.max_vel,
             harness=args.harness,
+            rt_priority=args.rt_priority,
         )
         profile = load_profile(cfg.profile)
         backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness))

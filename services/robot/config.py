@@ -17,6 +17,7 @@ class RobotServiceConfig:
     hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
     harness: bool = True  # sim only: elastic band holding the pelvis up
     headless: bool = True
+    rt_priority: int = 10  # SCHED_FIFO for communication threads; 0 = off (homie_common.realtime)
 
     def __post_init__(self) -> None:
         if not self.speed > 0:

@@ -15,7 +15,7 @@ import numpy as np
 
 from homie_common.packet import CommandPacket, Flag, RejectReason, decode
 from homie_common.profiles import RobotProfile
-from homie_common.stats import LatencyWindow
+from homie_common.stats import LatencyLog
 from homie_robot.lease import LeaseArbiter
 
 SEQ_MOD = 1 << 32
@@ -57,7 +57,7 @@ class CommandIntake:
         self.profile = profile
         self.lease = lease
         self.counters = IntakeCounters()
-        self.latency = LatencyWindow()
+        self.latency = LatencyLog()
         self.latest: AcceptedCommand | None = None
         self._lock = threading.Lock()
         self._last_seq: int | None = None
@@ -85,7 +85,7 @@ class CommandIntake:
                 return self._reject(RejectReason.STALE_SEQ)
             self._last_seq = p.seq
             self.counters.accepted += 1
-            self.latency.add(t_recv_ns, t_recv_ns - p.t_send_ns)
+            self.latency.add(t_recv_ns - p.t_send_ns)
             self.latest = self._clamp(p, t_recv_ns)
         return None
 
@@ -114,3 +114,8 @@ class CommandIntake:
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:
             return self.latest, self.counters.as_dict()
+
+    def drain_latency(self) -> np.ndarray:
+        """Latencies (ns) of packets accepted since the previous call."""
+        with self._lock:
+            return self.latency.drain()

@@ -21,8 +21,10 @@ from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.packet import Flag
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
+from homie_common.realtime import RealtimePromoter, current_thread_id
 from homie_common.session import ShutdownSignal
 from homie_common.state import CommandEcho, RobotState
+from homie_common.stats import summarize
 from homie_robot.backends import BackendReading, RobotBackend
 from homie_robot.config import RobotServiceConfig
 from homie_robot.intake import AcceptedCommand, CommandIntake
@@ -104,6 +106,9 @@ class RobotService:
     # ---- control loop -----------------------------------------------------------------
     def run(self) -> None:
         self._declare()
+        # Communication threads preempt the physics; the control thread itself stays normal.
+        self._realtime = RealtimePromoter(self.cfg.rt_priority, exclude={current_thread_id()})
+        self._realtime.refresh()
         loop = RateLoop(self.cfg.control_hz * self.cfg.speed, stop=self.shutdown.event)
         self._loop = loop
         while loop.wait():
@@ -139,8 +144,12 @@ class RobotService:
         now = time.time_ns()
         counters["watchdog_trips"] = self.supervisor.watchdog_trips
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
+        samples_us = None
         if once_a_second:
-            self._latency = self.intake.latency.summary(now)
+            self._realtime.refresh()
+            drained = self.intake.drain_latency()
+            self._latency = summarize(drained)
+            samples_us = (drained // 1000).astype("<i4")
         echo = None
         if latest is not None:
             p = latest.packet
@@ -163,6 +172,7 @@ class RobotService:
             lease_epoch=self.lease.epoch,
             counters=counters,
             latency=self._latency,
+            latency_samples_us=samples_us,
             loop={"ticks": stats.ticks, "overruns": stats.overruns, "sim_time_ms": int(r.sim_time * 1000)},
         )
         self._state_pub.put(state.to_bytes())
