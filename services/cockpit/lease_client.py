@@ -39,6 +39,8 @@ def acquire(session: zenoh.Session, keys: RobotKeys, source_id: int, name: str, 
         if time.monotonic() > deadline:
             break
         stop.wait(0.1)
+    if stop.is_set():
+        raise LeaseError("stopped before the lease was acquired")
     if last is None:
         raise LeaseError(f"no robot {keys.robot!r} answered on {keys.lease} within {wait_s:g} s (is homie-robot running?)")
     raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
