@@ -41,6 +41,11 @@ class RobotKeys:
     def lease(self) -> str:
         return f"{self.prefix}/lease"
 
+    @property
+    def lease_events(self) -> str:
+        """Every change of holder, published by the robot (msgpack {holder, epoch, name, why, t_ns})."""
+        return f"{self.prefix}/lease/events"
+
     def video(self, camera: str) -> str:
         return f"{self.prefix}/video/{check_id('camera', camera)}"
 

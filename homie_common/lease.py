@@ -7,7 +7,9 @@ from typing import Any
 
 import msgpack
 
-OPS = ("acquire", "release", "transfer", "status")
+# PROTOCOL.md's four, plus two homie additions a v1 robot answers with ok=False:
+# `engage` (the holder leaves damping) and `damp` (the holder asks for damping).
+OPS = ("acquire", "release", "transfer", "status", "engage", "damp")
 
 
 @dataclass
@@ -16,11 +18,14 @@ class LeaseRequest:
     source_id: int
     name: str = ""
     to: int | None = None
+    auto: bool = False  # the requester is an autonomous policy: an operator may take over
 
     def to_bytes(self) -> bytes:
         msg: dict[str, Any] = {"op": self.op, "source_id": self.source_id, "name": self.name}
         if self.to is not None:
             msg["to"] = self.to
+        if self.auto:
+            msg["auto"] = True
         return msgpack.packb(msg)
 
     @classmethod
@@ -40,7 +45,7 @@ class LeaseRequest:
         to = m.get("to")
         if to is not None and (not isinstance(to, int) or not 0 <= to <= 0xFFFF):
             raise ValueError("to must be an integer in 0..65535")
-        return cls(op=op, source_id=sid, name=str(m.get("name", "")), to=to)
+        return cls(op=op, source_id=sid, name=str(m.get("name", "")), to=to, auto=bool(m.get("auto", False)))
 
 
 @dataclass

@@ -13,7 +13,8 @@ import msgpack
 import numpy as np
 
 STATE_VERSION = 1
-MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen")
+# PROTOCOL.md's modes plus homie's `home`, `engaging` and `engage_blocked` (supervisor.py).
+MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen", "home", "engaging", "engage_blocked")
 _F32 = np.dtype("<f4")
 _I32 = np.dtype("<i4")
 
@@ -52,6 +53,10 @@ class RobotState:
     cmd: CommandEcho | None = None
     lease_holder: int | None = None
     lease_epoch: int = 0
+    lease_name: str = ""
+    lease_auto: bool = False
+    engage_error: np.ndarray | None = None  # per arm joint, rad, while engage_blocked
+    loco: np.ndarray = field(default_factory=lambda: np.zeros(4, _F32))  # C_t being applied
     counters: dict[str, Any] = field(default_factory=dict)
     latency: dict[str, int] = field(default_factory=dict)  # summary of the samples below
     # Once a second: t_recv - t_send (µs) of every packet accepted since the previous one.
@@ -71,13 +76,16 @@ class RobotState:
             "imu": {"quat": pack_array(self.imu_quat), "gyro": pack_array(self.imu_gyro)},
             "base_height": float(self.base_height),
             "cmd": None if self.cmd is None else vars(self.cmd),
-            "lease": {"holder": self.lease_holder, "epoch": self.lease_epoch},
+            "lease": {"holder": self.lease_holder, "epoch": self.lease_epoch, "name": self.lease_name, "auto": self.lease_auto},
+            "loco": pack_array(self.loco),
             "counters": self.counters,
             "latency": self.latency,
             "loop": self.loop,
         }
         if self.joint_names is not None:
             msg["joint_names"] = self.joint_names
+        if self.engage_error is not None:
+            msg["engage_error"] = pack_array(self.engage_error)
         if self.latency_samples_us is not None:
             msg["latency_samples_us"] = np.ascontiguousarray(self.latency_samples_us, dtype=_I32).tobytes()
         return msgpack.packb(msg, use_bin_type=True)
@@ -109,6 +117,10 @@ class RobotState:
             cmd=None if cmd is None else CommandEcho(**cmd),
             lease_holder=lease.get("holder"),
             lease_epoch=lease.get("epoch", 0),
+            lease_name=lease.get("name", ""),
+            lease_auto=bool(lease.get("auto", False)),
+            engage_error=unpack_array(m["engage_error"]) if "engage_error" in m else None,
+            loco=unpack_array(m.get("loco")),
             counters=m.get("counters", {}),
             latency=m.get("latency", {}),
             latency_samples_us=(

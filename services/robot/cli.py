@@ -12,6 +12,7 @@ from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal,
 from homie_robot.assets import AssetError
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
+from homie_robot.supervisor import SafetyConfig
 
 log = logging.getLogger("homie.robot")
 
@@ -28,8 +29,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=True,
         help="sim: elastic band holding the pelvis up (default on until a walking policy ships)",
     )
-    p.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
-    p.add_argument("--max-vel", type=float, default=3.0, help="upper-body target velocity limit, rad/s (default 3)")
+    s = p.add_argument_group("safety")
+    s.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
+    s.add_argument("--home-after", type=float, default=2.0, help="seconds in hold before easing home (default 2)")
+    s.add_argument("--engage-max-error", type=float, default=0.5, help="engage gate: max arm joint error, rad (default 0.5)")
+    s.add_argument("--engage-ramp", type=float, default=1.0, help="engage ramp duration, s (default 1)")
+    s.add_argument("--lease-silence", type=float, default=1.0, help="lease lapses after this many s without a valid command (default 1)")
+    s.add_argument("--max-vel", type=float, default=3.0, help="upper-body target velocity limit, rad/s (default 3)")
     p.add_argument(
         "--rt-priority", type=int, default=10,
         help="SCHED_FIFO priority of the communication threads, 0 to disable (default 10)",
@@ -56,7 +62,13 @@ def main(argv: list[str] | None = None) -> int:
             profile=args.profile,
             backend="sim",
             speed=args.speed,
-            watchdog_s=args.watchdog_ms / 1000.0,
+            safety=SafetyConfig(
+                watchdog_s=args.watchdog_ms / 1000.0,
+                home_after_s=args.home_after,
+                engage_max_error=args.engage_max_error,
+                engage_ramp_s=args.engage_ramp,
+                lease_silence_s=args.lease_silence,
+            ),
             upper_body_max_vel=args.max_vel,
             harness=args.harness,
             rt_priority=args.rt_priority,

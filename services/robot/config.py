@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from homie_robot.supervisor import SafetyConfig
 
 
 @dataclass
@@ -12,7 +14,7 @@ class RobotServiceConfig:
     backend: str = "sim"
     control_hz: float = 50.0
     speed: float = 1.0  # sim only: wall-clock ticks run `speed` times faster than real time
-    watchdog_s: float = 0.1  # no valid command for this long: mode `hold`
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # stop levels, engage gate, lease silence
     upper_body_max_vel: float = 3.0  # rad/s, slew limit on arm and waist targets
     hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
     harness: bool = True  # sim only: elastic band holding the pelvis up

@@ -8,17 +8,17 @@ touches the backend.
 
 from __future__ import annotations
 
+import collections
 import logging
 import threading
 import time
 
-import numpy as np
+import msgpack
 import zenoh
 
 from homie_common import qos
 from homie_common.keys import RobotKeys, instance_of
 from homie_common.lease import LeaseReply, LeaseRequest
-from homie_common.packet import Flag
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
 from homie_common.realtime import RealtimePromoter, current_thread_id
@@ -27,10 +27,9 @@ from homie_common.state import CommandEcho, RobotState
 from homie_common.stats import summarize
 from homie_robot.backends import BackendReading, RobotBackend
 from homie_robot.config import RobotServiceConfig
+from homie_robot.controller import Controller
 from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
-from homie_robot.supervisor import Supervisor
-from homie_robot.targets import TargetShaper
 
 log = logging.getLogger("homie.robot")
 
@@ -50,14 +49,12 @@ class RobotService:
         self.session = session
         self.shutdown = shutdown
         self.keys = RobotKeys(cfg.robot)
-        self.lease = LeaseArbiter()
+        self._lease_events: collections.deque[dict] = collections.deque(maxlen=64)
+        self.lease = LeaseArbiter(on_change=self._on_lease_change)
         self.intake = CommandIntake(profile, self.lease)
-        self.supervisor = Supervisor(watchdog_ns=int(cfg.watchdog_s * 1e9))
-        self.shaper = TargetShaper(profile, cfg.upper_body_max_vel, cfg.hand_max_vel)
-        self.loco = np.array([0.0, 0.0, 0.0, profile.loco.default_height])
-        self.dt = 1.0 / cfg.control_hz
-        self._applied: AcceptedCommand | None = None
-        self._damping_kp = np.zeros(len(profile.joints))
+        self.controller = Controller(
+            profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel, cfg.hand_max_vel
+        )
         self._ticks = 0
         self._latency: dict[str, int] = {"n": 0}
 
@@ -68,6 +65,7 @@ class RobotService:
         self._alive_sub = s.liveliness().declare_subscriber(k.alive_all, self._on_liveliness, history=True)
         self._lease_q = s.declare_queryable(k.lease, self._on_lease_query)
         self._state_pub = qos.STATE.publisher(s, k.state)
+        self._lease_pub = s.declare_publisher(k.lease_events)
         self._cmd_sub = s.declare_subscriber(k.cmd, zenoh.handlers.FifoChannel(1024))
         self._rx = threading.Thread(target=self._receive_loop, name="cmd-rx", daemon=True)
         self._rx.start()
@@ -87,8 +85,15 @@ class RobotService:
         instance = instance_of(str(sample.key_expr))
         if sample.kind == zenoh.SampleKind.PUT:
             self.lease.token_appeared(instance)
-        elif self.lease.token_gone(instance):
-            log.warning("lease holder %s lost its liveliness token: lease lapsed (epoch %d)", instance, self.lease.epoch)
+        else:
+            self.lease.token_gone(instance, time.monotonic_ns())
+
+    def _on_lease_change(self, lease: LeaseArbiter, why: str) -> None:
+        # Called under the arbiter's lock from a Zenoh thread: record only, publish in the loop.
+        log.info("lease: %s (holder %s, epoch %d)", why, lease.holder, lease.epoch)
+        self._lease_events.append(
+            {"holder": lease.holder, "epoch": lease.epoch, "name": lease.holder_name, "why": why, "t_ns": time.time_ns()}
+        )
 
     def _on_lease_query(self, query: zenoh.Query) -> None:
         try:
@@ -97,11 +102,24 @@ class RobotService:
         except ValueError as exc:
             reply = LeaseReply(False, self.lease.holder, self.lease.epoch, f"bad request: {exc}")
         else:
-            before = (self.lease.holder, self.lease.epoch)
-            reply = self.lease.handle(req)
-            if (reply.holder, reply.epoch) != before:
-                log.info("lease %s by %s: holder %s, epoch %d", req.op, req.source_id, reply.holder, reply.epoch)
+            reply = self._handle_lease(req)
         query.reply(query.key_expr, reply.to_bytes())
+
+    def _handle_lease(self, req: LeaseRequest) -> LeaseReply:
+        if req.op in ("engage", "damp"):
+            lease = self.lease
+            if not lease.is_holder(req.source_id):
+                lease.counters.refused += 1
+                return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may " + req.op)
+            sup = self.controller.supervisor
+            if req.op == "damp":
+                sup.request_damping(f"damping requested by source {req.source_id}")
+                ok, reason = True, None
+            else:
+                ok = sup.request_engage()
+                reason = None if ok else f"nothing to re-engage: mode is {sup.mode}"
+            return LeaseReply(ok, lease.holder, lease.epoch, reason, lease.holder_name or None)
+        return self.lease.handle(req, time.monotonic_ns())
 
     # ---- control loop -----------------------------------------------------------------
     def run(self) -> None:
@@ -115,34 +133,18 @@ class RobotService:
             self.tick()
 
     def tick(self) -> None:
-        latest, counters = self.intake.snapshot()
-        mode = self.supervisor.update(latest, time.monotonic_ns())
-        if latest is not None and latest is not self._applied and self.supervisor.driving:
-            self._apply(latest)
-        if mode != "teleop" and mode != "auto":
-            self.loco[:3] = 0.0  # hold, idle, damping: no motion command
-        targets = self.shaper.step(self.dt)
-        kp = self._damping_kp if mode == "damping" else self.profile.kp
-        self.backend.set_targets(targets, kp, self.profile.kd)
-        self.backend.step(self.dt)
-        self._publish(self.backend.read(), latest, counters)
+        latest, counters = self.controller.tick(time.monotonic_ns())
+        while self._lease_events:
+            self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
+        self._publish(self.controller.reading, latest, counters)
         self._ticks += 1
-
-    def _apply(self, cmd: AcceptedCommand) -> None:
-        p, pr = cmd.packet, self.profile
-        if p.has(Flag.ARMS_VALID):
-            self.shaper.set_desired(pr.arm_idx, cmd.arms)
-        if p.has(Flag.HANDS_VALID):
-            self.shaper.set_desired(pr.hand_idx, cmd.hands)
-        if p.has(Flag.WAIST_VALID):
-            self.shaper.set_desired(pr.waist_yaw_idx, cmd.waist_yaw)
-        if p.has(Flag.LOCO_VALID):
-            self.loco[:] = cmd.loco
-        self._applied = cmd
 
     def _publish(self, r: BackendReading, latest: AcceptedCommand | None, counters: dict) -> None:
         now = time.time_ns()
-        counters["watchdog_trips"] = self.supervisor.watchdog_trips
+        sup, lease = self.controller.supervisor, self.lease
+        counters["watchdog_trips"] = sup.watchdog_trips
+        counters["engage_blocks"] = sup.engage_blocks
+        counters["lease"] = vars(lease.counters).copy()
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
         samples_us = None
         if once_a_second:
@@ -158,18 +160,22 @@ class RobotService:
         state = RobotState(
             robot=self.cfg.robot,
             t_ns=now,
-            mode=self.supervisor.mode,
-            reason=self.supervisor.reason,
+            mode=sup.mode,
+            reason=sup.reason,
             joint_names=self.profile.joint_names if once_a_second else None,
             q=r.q,
             dq=r.dq,
-            q_target=self.shaper.current,
+            q_target=self.controller.shaper.current,
             imu_quat=r.imu_quat,
             imu_gyro=r.imu_gyro,
             base_height=r.base_height,
             cmd=echo,
-            lease_holder=self.lease.holder,
-            lease_epoch=self.lease.epoch,
+            lease_holder=lease.holder,
+            lease_epoch=lease.epoch,
+            lease_name=lease.holder_name,
+            lease_auto=lease.holder_auto,
+            engage_error=sup.engage_error if sup.mode == "engage_blocked" else None,
+            loco=self.controller.loco,
             counters=counters,
             latency=self._latency,
             latency_samples_us=samples_us,

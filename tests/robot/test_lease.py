@@ -86,3 +86,45 @@ def test_epoch_wraps_at_16_bits():
     a = arbiter(1)
     a.epoch = 0xFFFF
     assert a.handle(LeaseRequest("acquire", 1)).epoch == 0
+
+
+def test_operator_takes_over_from_autonomous_holder_but_not_the_reverse():
+    a = arbiter(1, 2, 3)
+    assert a.handle(LeaseRequest("acquire", 1, "policy", auto=True)).ok and a.holder_auto
+    assert not a.handle(LeaseRequest("acquire", 3, "policy2", auto=True)).ok
+    r = a.handle(LeaseRequest("acquire", 2, "operator"))
+    assert r.ok and r.holder == 2 and r.epoch == 2 and a.counters.takeovers == 1 and not a.holder_auto
+    assert not a.handle(LeaseRequest("acquire", 1, "policy", auto=True)).ok
+
+
+def test_holder_marked_auto_by_its_packets_can_be_reclaimed():
+    a = arbiter(1, 2)
+    a.handle(LeaseRequest("acquire", 1))
+    assert not a.handle(LeaseRequest("acquire", 2)).ok
+    a.mark_auto(1)
+    assert a.handle(LeaseRequest("acquire", 2)).ok
+
+
+def test_silence_lapses_the_lease():
+    a = arbiter(1)
+    a.handle(LeaseRequest("acquire", 1), now_ns=1_000)
+    s = 1_000_000_000
+    assert not a.check_silence(1_000 + s, None, s)  # a fresh holder gets the full second
+    assert not a.check_silence(3 * s, 2 * s + 500, s)  # recent valid command
+    assert a.check_silence(3 * s + 501, 2 * s, s)
+    assert a.holder is None and a.epoch == 2 and a.counters.lapsed == 1
+
+
+def test_refusals_are_counted_and_changes_reported():
+    changes = []
+    a = LeaseArbiter(on_change=lambda arb, why: changes.append((arb.holder, arb.epoch, why)))
+    a.token_appeared("1")
+    a.token_appeared("2")
+    a.handle(LeaseRequest("acquire", 1, "op1"))
+    a.handle(LeaseRequest("acquire", 2))
+    a.handle(LeaseRequest("release", 2))
+    a.handle(LeaseRequest("transfer", 1, to=2))
+    a.token_gone("2")
+    assert a.counters.refused == 2 and a.counters.transfers == 1 and a.counters.lapsed == 1
+    assert [c[:2] for c in changes] == [(1, 1), (2, 2), (None, 3)]
+    assert "acquired by 1" in changes[0][2] and "transferred to 2" in changes[1][2] and "liveliness" in changes[2][2]

@@ -1,0 +1,110 @@
+"""One control tick: accepted command + mode -> PD targets and gains -> backend.
+
+Zenoh-free, so tests can drive it against the MuJoCo backend directly. The order of a
+tick: read the backend, let the lease and the supervisor judge, shape the targets for
+the mode, send them, step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from homie_common.packet import Flag
+from homie_common.profiles import RobotProfile
+from homie_robot.backends import BackendReading, RobotBackend
+from homie_robot.intake import AcceptedCommand, CommandIntake
+from homie_robot.lease import LeaseArbiter
+from homie_robot.motion import Blend
+from homie_robot.supervisor import SafetyConfig, Supervisor
+from homie_robot.targets import TargetShaper
+
+
+def gravity_xy(quat_wxyz: np.ndarray) -> float:
+    """|xy| of the unit gravity vector seen in the pelvis frame (0 upright, 1 lying)."""
+    w, x, y, z = quat_wxyz
+    # Third row of R^T (world z axis expressed in the body frame), negated: gravity direction.
+    gx = 2.0 * (x * z - w * y)
+    gy = 2.0 * (y * z + w * x)
+    return float(np.hypot(gx, gy))
+
+
+class Controller:
+    def __init__(
+        self,
+        profile: RobotProfile,
+        backend: RobotBackend,
+        intake: CommandIntake,
+        lease: LeaseArbiter,
+        safety: SafetyConfig,
+        control_hz: float,
+        upper_body_max_vel: float,
+        hand_max_vel: float,
+    ) -> None:
+        self.profile = profile
+        self.backend = backend
+        self.intake = intake
+        self.lease = lease
+        self.safety = safety
+        self.dt = 1.0 / control_hz
+        self.supervisor = Supervisor(safety)
+        self.shaper = TargetShaper(profile, upper_body_max_vel, hand_max_vel)
+        self.loco = np.array([0.0, 0.0, 0.0, profile.loco.default_height])
+        self.reading: BackendReading = backend.read()
+        self._upper = np.concatenate([profile.indices("waist"), profile.arm_idx, profile.hand_idx])
+        self._zero_kp = np.zeros(len(profile.joints))
+        self._motion: Blend | None = None
+
+    def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
+        pr, sup, r = self.profile, self.supervisor, self.reading
+        latest, counters = self.intake.snapshot()
+        holder_cmd = latest if latest is not None and self.lease.allows(latest.packet.source_id, latest.packet.lease_epoch) else None
+        self.lease.check_silence(
+            now_ns, holder_cmd.mono_ns if holder_cmd is not None else None, int(self.safety.lease_silence_s * 1e9)
+        )
+        if holder_cmd is not None and holder_cmd.packet.has(Flag.SOURCE_AUTO):
+            self.lease.mark_auto(holder_cmd.packet.source_id)
+        mode = sup.update(now_ns, latest, self.lease.epoch, r.q[pr.arm_idx], gravity_xy(r.imu_quat))
+
+        if sup.changed:
+            self._on_enter(mode, now_ns, r)
+        if mode in ("teleop", "auto", "engaging") and latest is not None:
+            self._follow(latest, now_ns)
+        elif mode == "home":
+            goal = pr.default_pose[self._upper]
+            self.shaper.set_desired(self._upper, self._motion.at(now_ns, goal))
+        elif mode == "damping":
+            # Targets track the limp pose so that a re-engage starts from where the arms are.
+            self.shaper.current[self._upper] = r.q[self._upper]
+            self.shaper.desired[self._upper] = r.q[self._upper]
+        if mode not in ("teleop", "auto"):
+            self.loco[:3] = 0.0  # no motion command unless an operator or a policy drives
+
+        targets = self.shaper.step(self.dt)
+        kp = self._zero_kp if mode == "damping" else pr.kp
+        self.backend.set_targets(targets, kp, pr.kd)
+        self.backend.step(self.dt)
+        self.reading = self.backend.read()
+        return latest, counters
+
+    def _on_enter(self, mode: str, now_ns: int, r: BackendReading) -> None:
+        if mode == "engaging":
+            self._motion = Blend(self.shaper.current[self.profile.arm_idx].copy(), now_ns, int(self.safety.engage_ramp_s * 1e9))
+        elif mode == "home":
+            self._motion = Blend(self.shaper.current[self._upper].copy(), now_ns, int(self.safety.home_duration_s * 1e9))
+        elif mode in ("hold", "engage_blocked"):
+            # Hold where the targets are now, not where a jump in the commands was heading.
+            self.shaper.desired[self._upper] = self.shaper.current[self._upper]
+
+    def _follow(self, cmd: AcceptedCommand, now_ns: int) -> None:
+        p, pr = cmd.packet, self.profile
+        if p.has(Flag.ARMS_VALID):
+            arms = cmd.arms
+            if self.supervisor.mode == "engaging" and self._motion is not None:
+                arms = self._motion.at(now_ns, cmd.arms)
+            self.shaper.set_desired(pr.arm_idx, arms)
+        if p.has(Flag.HANDS_VALID):
+            self.shaper.set_desired(pr.hand_idx, cmd.hands)
+        if p.has(Flag.WAIST_VALID):
+            self.shaper.set_desired(pr.waist_yaw_idx, cmd.waist_yaw)
+        if p.has(Flag.LOCO_VALID):
+            self.loco[:] = cmd.loco

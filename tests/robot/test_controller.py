@@ -1,0 +1,137 @@
+"""The control tick on the MuJoCo G1: engage gate, velocity limit, home, damping."""
+
+import numpy as np
+import pytest
+
+from homie_common.keys import source_instance
+from homie_common.lease import LeaseRequest
+from homie_common.packet import ALL_VALID, CommandPacket, Flag, encode
+from homie_robot.backends import BackendOptions, make_backend
+from homie_robot.controller import Controller, gravity_xy
+from homie_robot.intake import CommandIntake
+from homie_robot.lease import LeaseArbiter
+from homie_robot.supervisor import SafetyConfig
+
+DT = 20_000_000  # one 50 Hz tick in ns; the controller's clock here is simulated time
+MAX_VEL = 3.0
+
+
+class Rig:
+    """Controller + real MuJoCo backend + intake fed with encoded packets, on a simulated clock."""
+
+    def __init__(self, g1, **safety):
+        self.g1 = g1
+        self.lease = LeaseArbiter()
+        self.lease.token_appeared(source_instance(5))
+        assert self.lease.handle(LeaseRequest("acquire", 5)).ok
+        self.intake = CommandIntake(g1, self.lease)
+        self.backend = make_backend("sim", g1, BackendOptions(harness=True))
+        self.ctl = Controller(g1, self.backend, self.intake, self.lease, SafetyConfig(**safety), 50.0, MAX_VEL, 10.0)
+        self.now = 0
+        self.seq = 0
+        self.max_arm_speed = 0.0
+
+    def send(self, arms, flags=int(ALL_VALID)):
+        self.seq += 1
+        p = CommandPacket(flags=flags, source_id=5, lease_epoch=self.lease.epoch, seq=self.seq,
+                          loco=(0.0, 0.0, 0.0, 0.74), arms=tuple(float(a) for a in arms))
+        assert self.intake.offer(encode(p)) is None
+        self.intake.latest.mono_ns = self.now  # stamp on the simulated clock
+
+    def tick(self, n=1, arms=None):
+        for _ in range(n):
+            if arms is not None:
+                self.send(arms)
+            self.now += DT
+            self.ctl.tick(self.now)
+            self.max_arm_speed = max(self.max_arm_speed, float(np.abs(self.ctl.reading.dq[self.g1.arm_idx]).max()))
+        return self.ctl.supervisor.mode
+
+    def arms(self):
+        return self.ctl.reading.q[self.g1.arm_idx]
+
+
+@pytest.fixture
+def rig(g1):
+    r = Rig(g1)
+    r.tick(25)  # settle in the harness
+    return r
+
+
+def test_gate_refuses_a_pose_one_radian_away_and_nothing_moves(rig):
+    start = rig.arms().copy()
+    target = start.copy()
+    target[3] += 1.0  # left elbow
+    assert rig.tick(25, arms=target) == "engage_blocked"
+    assert rig.ctl.supervisor.engage_error[3] == pytest.approx(1.0, abs=0.05)
+    assert np.abs(rig.arms() - start).max() < 0.02
+
+
+def test_gate_ramps_a_pose_0_3_rad_away_within_the_velocity_limit(rig):
+    start = rig.arms().copy()
+    target = start + 0.3 * np.sign(np.arange(14) % 2 - 0.5)
+    target = np.clip(target, rig.g1.lower[rig.g1.arm_idx], rig.g1.upper[rig.g1.arm_idx])
+    assert rig.tick(1, arms=target) == "engaging"
+    modes = [rig.tick(1, arms=target) for _ in range(75)]
+    assert "engaging" in modes and modes[-1] == "teleop"
+    assert np.abs(rig.arms() - target).max() < 0.05
+    assert rig.max_arm_speed < MAX_VEL, rig.max_arm_speed
+
+
+def test_a_jump_while_teleop_is_velocity_limited_on_the_joints(rig):
+    start = rig.arms().copy()
+    rig.tick(60, arms=start)
+    assert rig.ctl.supervisor.mode == "teleop"
+    rig.max_arm_speed = 0.0
+    jump = start.copy()
+    jump[0] -= 1.5  # shoulder pitch jumps 1.5 rad in one packet
+    rig.tick(50, arms=jump)
+    assert rig.max_arm_speed < MAX_VEL * 1.1, rig.max_arm_speed
+    assert abs(rig.arms()[0] - jump[0]) < 0.05
+
+
+def test_hold_then_home_eases_to_the_default_pose(rig):
+    pose = np.array(rig.g1.arm_poses["reach"])
+    rig.tick(25, arms=rig.arms())
+    rig.tick(100, arms=pose)
+    assert rig.ctl.supervisor.mode == "teleop"
+    assert rig.tick(6) == "hold"  # commands stopped
+    held = rig.arms().copy()
+    assert np.abs(held - pose).max() < 0.06
+    assert rig.tick(95) == "home"
+    rig.tick(110)
+    np.testing.assert_allclose(rig.arms(), rig.g1.default_pose[rig.g1.arm_idx], atol=0.05)
+
+
+def test_damping_is_limp_not_collapse_and_needs_engage(rig):
+    pose = rig.arms().copy()
+    pose[[0, 7]] = -1.0  # both arms forward
+    rig.tick(120, arms=pose)
+    rig.send(pose, flags=int(ALL_VALID | Flag.ESTOP))
+    assert rig.tick(1) == "damping"
+    rig.tick(25)
+    assert rig.arms()[0] > -0.95  # gravity pulls the arm down: no stiffness
+    assert np.abs(rig.ctl.reading.dq).max() < 20.0  # but damped
+    np.testing.assert_allclose(rig.ctl.shaper.current[rig.g1.arm_idx], rig.arms(), atol=0.05)
+    assert rig.tick(10, arms=rig.arms()) == "damping"
+    assert rig.ctl.supervisor.request_engage()
+    assert rig.tick(1, arms=rig.arms()) == "hold"
+    assert rig.tick(60, arms=rig.arms()) == "teleop"
+
+
+def test_gravity_xy_of_attitudes():
+    assert gravity_xy(np.array([1.0, 0, 0, 0])) == pytest.approx(0.0)
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)  # 90 degrees about x: lying on its side
+    assert gravity_xy(np.array([c, s, 0, 0])) == pytest.approx(1.0)
+    a = 0.5  # pitched 0.5 rad: |g_xy| = sin(0.5)
+    assert gravity_xy(np.array([np.cos(a / 2), 0, np.sin(a / 2), 0])) == pytest.approx(np.sin(a))
+
+
+def test_fall_without_harness_goes_to_damping(g1):
+    r = Rig(g1)
+    r.backend.harness = False
+    r.backend.data.qvel[0] = 1.5  # shove the pelvis forward: with fixed legs it topples
+    for _ in range(150):
+        if r.tick(1) == "damping":
+            break
+    assert r.ctl.supervisor.mode == "damping" and "fall detected" in r.ctl.supervisor.reason
