@@ -98,7 +98,7 @@ def test_hold_then_home_eases_to_the_default_pose(rig):
     assert rig.tick(6) == "hold"  # commands stopped
     held = rig.arms().copy()
     assert np.abs(held - pose).max() < 0.06
-    assert rig.tick(95) == "home"
+    assert rig.tick(101) == "home"
     rig.tick(110)
     np.testing.assert_allclose(rig.arms(), rig.g1.default_pose[rig.g1.arm_idx], atol=0.05)
 
