@@ -19,7 +19,10 @@ log = logging.getLogger("homie.cockpit")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="homie-cockpit", description="Drive a homie robot from an input device.")
+    p = argparse.ArgumentParser(
+        prog="homie-cockpit",
+        description="Drive a homie robot from an input device. `homie-cockpit lease --help`: the lease by hand.",
+    )
     p.add_argument("--robot", default="g1a", help="robot id to drive (default g1a)")
     p.add_argument(
         "--input",
@@ -37,6 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--rt-priority", type=int, default=10,
         help="SCHED_FIFO priority of the sender and Zenoh threads, 0 to disable (default 10)",
     )
+    p.add_argument("--wait-for-lease", action="store_true", help="wait in line while another source holds the lease")
+    p.add_argument(
+        "--auto", action="store_true",
+        help="send as an autonomous source (SOURCE_AUTO), as a policy does; an operator may take over",
+    )
     p.add_argument("--stats-json", type=Path, help="write a JSON summary of what was sent on exit")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
@@ -44,6 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["lease"]:
+        from homie_cockpit.lease_cli import main as lease_main
+
+        return lease_main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
@@ -64,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
             name=args.name,
             lease_wait_s=args.lease_wait,
             rt_priority=args.rt_priority,
+            auto=args.auto,
+            queue_for_lease=args.wait_for_lease,
             **cfg_kwargs,
         )
         profile = load_profile(cfg.profile)

@@ -51,8 +51,12 @@ def run_cockpit(
     token = session.liveliness().declare_token(keys.alive("cockpit", source_instance(cfg.source_id)))
     watch = StateWatch(session, keys)
     pub = qos.COMMAND.publisher(session, keys.cmd)
-    builder = PacketBuilder(profile, cfg.source_id)
-    reply = acquire(session, keys, cfg.source_id, cfg.name, cfg.lease_wait_s, shutdown.event)
+    builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
+    if cfg.queue_for_lease:
+        log.info("waiting for the lease of %s as source %d", cfg.robot, cfg.source_id)
+    reply = acquire(
+        session, keys, cfg.source_id, cfg.name, cfg.lease_wait_s, shutdown.event, auto=cfg.auto, queue=cfg.queue_for_lease
+    )
     builder.epoch = reply.epoch
     log.info("lease acquired on %s: source %d, epoch %d", cfg.robot, cfg.source_id, reply.epoch)
 
@@ -77,7 +81,7 @@ def run_cockpit(
                 realtime.refresh()  # Zenoh may have started threads since
             if status is not None:
                 meter.tick()
-                status.show(format_status(meter.rate(), sent, watch.poll()))
+                status.show(format_status(meter.rate(), sent, watch.poll(), cfg.source_id))
     finally:
         device.close()
         if status is not None:

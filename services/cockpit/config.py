@@ -19,6 +19,8 @@ class CockpitConfig:
     name: str = "cockpit"
     lease_wait_s: float = 10.0
     rt_priority: int = 10  # SCHED_FIFO for the sender and Zenoh threads; 0 = off
+    auto: bool = False  # send as an autonomous source (SOURCE_AUTO): an operator may take over
+    queue_for_lease: bool = False  # wait while another source holds the lease
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= 2000:

@@ -22,20 +22,34 @@ def lease_request(session: zenoh.Session, keys: RobotKeys, req: LeaseRequest, ti
     return None
 
 
-def acquire(session: zenoh.Session, keys: RobotKeys, source_id: int, name: str, wait_s: float, stop) -> LeaseReply:
+def acquire(
+    session: zenoh.Session,
+    keys: RobotKeys,
+    source_id: int,
+    name: str,
+    wait_s: float,
+    stop,
+    *,
+    auto: bool = False,
+    queue: bool = False,
+) -> LeaseReply:
     """Acquire, retrying while the robot is not up yet or has not seen our token.
 
-    Raises LeaseError when the robot refuses for good (someone else holds it) or when no
-    robot answered within `wait_s`.
+    With `queue`, also wait (without limit) while someone else holds the lease: a
+    handover (`transfer` to us) or a release lets us in. Raises LeaseError when the robot
+    refuses for good or when no robot answered within `wait_s`.
     """
     deadline = time.monotonic() + wait_s
     last: LeaseReply | None = None
     while not stop.is_set():
-        last = lease_request(session, keys, LeaseRequest("acquire", source_id, name))
+        last = lease_request(session, keys, LeaseRequest("acquire", source_id, name, auto=auto))
         if last is not None and last.ok:
             return last
         if last is not None and last.holder is not None:
-            raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
+            if queue:
+                deadline = time.monotonic() + wait_s
+            else:
+                raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
         if time.monotonic() > deadline:
             break
         stop.wait(0.1)

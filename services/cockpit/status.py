@@ -29,9 +29,10 @@ class StateWatch:
         return self.latest
 
 
-def format_status(rate_hz: float, sent: int, state: RobotState | None) -> str:
+def format_status(rate_hz: float, sent: int, state: RobotState | None, source_id: int | None = None) -> str:
+    me = f"source {source_id} " if source_id is not None else ""
     if state is None:
-        return f"sending {rate_hz:6.1f} Hz ({sent} sent) | robot: no state yet"
+        return f"{me}sending {rate_hz:6.1f} Hz ({sent} sent) | robot: no state yet"
     lat = state.latency
     latency = (
         f"latency p50 {lat['p50_ns'] / 1e6:.2f} ms p99 {lat['p99_ns'] / 1e6:.2f} ms"
@@ -40,8 +41,10 @@ def format_status(rate_hz: float, sent: int, state: RobotState | None) -> str:
     )
     c = state.counters
     rejected = sum((c.get("rejected") or {}).values())
+    if source_id is not None and state.lease_holder != source_id:
+        me += f"(NOT the lease holder: {state.lease_holder}) "
     return (
-        f"sending {rate_hz:6.1f} Hz ({sent} sent) | robot {state.mode} ({state.reason}) | {latency} | "
+        f"{me}sending {rate_hz:6.1f} Hz ({sent} sent) | robot {state.mode} ({state.reason}) | {latency} | "
         f"accepted {c.get('accepted', 0)} rejected {rejected}"
     )
 

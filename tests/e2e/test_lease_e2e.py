@@ -1,0 +1,121 @@
+"""Leases with real processes: refusal, kill -9, transfer, operator reclaim from a policy."""
+
+from __future__ import annotations
+
+import subprocess
+import threading
+import time
+
+import msgpack
+import pytest
+
+from homie_common.keys import RobotKeys
+from tests.e2e.procs import StateRecorder, cockpit, console_script, robot
+
+pytestmark = pytest.mark.e2e
+LONG = "0 vx=0 left_arm=0,0,0,0,0,0,0 right_arm=0,0,0,0,0,0,0\n120\n"
+
+
+@pytest.fixture
+def live_robot(tmp_path, port):
+    proc = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    events: list[dict] = []
+    lock = threading.Lock()
+
+    def on_event(sample):
+        with lock:
+            events.append(msgpack.unpackb(sample.payload.to_bytes()))
+
+    sub = rec.session.declare_subscriber(RobotKeys("g1a").lease_events, on_event)
+    try:
+        assert rec.wait_for(lambda s: True, timeout=30) is not None, proc.output()
+        yield proc, rec, events
+    finally:
+        sub.undeclare()
+        rec.close()
+        proc.stop()
+
+
+def lease_cli(port, *args, timeout=20):
+    return subprocess.run(
+        [console_script("homie-cockpit"), "lease", *args, "--connect", f"tcp/127.0.0.1:{port}"],
+        capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL,
+    )
+
+
+def test_second_cockpit_refused_and_counted_then_kill_frees_the_lease(live_robot, tmp_path, port):
+    robot_proc, rec, events = live_robot
+    (tmp_path / "s.txt").write_text(LONG)
+    a = cockpit(port, tmp_path / "a.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "11")
+    assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 11, timeout=20), a.output()
+    b = cockpit(port, tmp_path / "b.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "22")
+    assert b.wait(timeout=20) == 3 and "refused the lease" in b.output()
+    assert rec.wait_for(lambda s: s.counters["lease"]["refused"] >= 1, timeout=2)
+
+    t_kill = time.time_ns()
+    a.p.kill()
+    freed = rec.wait_for(lambda s: s.lease_holder is None, timeout=2)
+    assert freed is not None
+    lapse = next(e for e in events if e["holder"] is None)
+    free_ms = (lapse["t_ns"] - t_kill) / 1e6
+    print(f"kill -9 of the holder -> lease free in {free_ms:.1f} ms")
+    assert free_ms < 50.0  # the kernel closes the socket: liveliness DELETE at once
+    assert "liveliness" in lapse["why"]
+    assert rec.wait_for(lambda s: s.mode == "hold", timeout=1)
+
+
+def test_transfer_hands_the_robot_to_a_waiting_cockpit(live_robot, tmp_path, port):
+    _, rec, events = live_robot
+    (tmp_path / "s.txt").write_text(LONG)
+    a = cockpit(port, tmp_path / "a.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "31")
+    assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 31, timeout=20), a.output()
+    b = cockpit(port, tmp_path / "b.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "32",
+                "--wait-for-lease")
+    time.sleep(1.0)
+    assert rec.latest().lease_holder == 31
+    r = lease_cli(port, "transfer", "--source-id", "31", "--to", "32")
+    assert r.returncode == 0 and '"holder": 32' in r.stdout, r.stdout + r.stderr
+    assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 32, timeout=10), b.output()
+    # The old holder keeps sending but cannot move the robot: counted as not_owner.
+    assert rec.wait_for(lambda s: s.counters["rejected"]["not_owner"] > 10, timeout=3)
+    assert any("transferred to 32" in e["why"] for e in events)
+    for p in (a, b):
+        p.terminate_and_time()
+
+
+def test_operator_reclaims_from_an_autonomous_holder(live_robot, tmp_path, port):
+    _, rec, _ = live_robot
+    (tmp_path / "s.txt").write_text(LONG)
+    policy = cockpit(port, tmp_path / "p.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "41", "--auto")
+    assert rec.wait_for(lambda s: s.mode == "auto" and s.lease_holder == 41 and s.lease_auto, timeout=20), policy.output()
+    op = cockpit(port, tmp_path / "o.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "42")
+    assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 42, timeout=20), op.output()
+    assert rec.latest().counters["lease"]["takeovers"] == 1
+    # A policy cannot take it back from an operator.
+    p2 = cockpit(port, tmp_path / "p2.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "43", "--auto")
+    assert p2.wait(timeout=20) == 3
+    for p in (policy, op):
+        p.terminate_and_time()
+
+
+def test_lease_cli_status_acquire_damp_engage(live_robot, tmp_path, port):
+    _, rec, _ = live_robot
+    r = lease_cli(port, "status")
+    assert r.returncode == 0 and '"holder": null' in r.stdout
+    holder = subprocess.Popen(
+        [console_script("homie-cockpit"), "lease", "acquire", "--source-id", "51", "--connect", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
+    )
+    try:
+        assert rec.wait_for(lambda s: s.lease_holder == 51 and s.mode == "teleop", timeout=20)
+        assert lease_cli(port, "damp", "--source-id", "52").returncode == 1  # not the holder
+        assert lease_cli(port, "damp", "--source-id", "51").returncode == 0
+        assert rec.wait_for(lambda s: s.mode == "damping" and "requested" in s.reason, timeout=2)
+        assert lease_cli(port, "engage", "--source-id", "51").returncode == 0
+        assert rec.wait_for(lambda s: s.mode == "teleop", timeout=5)
+        assert lease_cli(port, "release").returncode == 2  # needs --source-id
+    finally:
+        holder.terminate()
+        holder.wait(timeout=5)
+    assert rec.wait_for(lambda s: s.lease_holder is None, timeout=3)

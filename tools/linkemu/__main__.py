@@ -1,0 +1,7 @@
+"""`python -m homie_linkemu` is `homie-linkemu`."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
