@@ -94,6 +94,18 @@ class StateRecorder:
         with self._lock:
             return self.states[-1][1] if self.states else None
 
+    def wait_ready(self, proc: "Proc", timeout: float = 30.0) -> RobotState:
+        """The first state from `proc`'s robot; fails at once, with its output, if it exits."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            s = self.latest()
+            if s is not None:
+                return s
+            if proc.p.poll() is not None:
+                raise AssertionError(f"robot exited with {proc.p.returncode}:\n{proc.output()}")
+            time.sleep(0.02)
+        raise AssertionError(f"robot published no state within {timeout:g} s:\n{proc.output()}")
+
     def wait_for(self, cond, timeout: float) -> RobotState | None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:

@@ -35,7 +35,7 @@ def test_malformed_stream_rejected_by_reason_while_valid_stream_drives(tmp_path,
     proc = robot(port, tmp_path / "robot.log")
     rec = StateRecorder(port)
     try:
-        assert rec.wait_for(lambda s: True, timeout=30) is not None, proc.output()
+        rec.wait_ready(proc)
         keys = RobotKeys("g1a")
         token = rec.session.liveliness().declare_token(keys.alive("cockpit", source_instance(SOURCE)))
         lease = acquire(rec.session, keys, SOURCE)

@@ -29,7 +29,7 @@ def live_robot(tmp_path, port):
 
     sub = rec.session.declare_subscriber(RobotKeys("g1a").lease_events, on_event)
     try:
-        assert rec.wait_for(lambda s: True, timeout=30) is not None, proc.output()
+        rec.wait_ready(proc)
         yield proc, rec, events
     finally:
         sub.undeclare()

@@ -39,8 +39,7 @@ def live_robot(tmp_path, port):
     proc = robot(port, tmp_path / "robot.log")
     rec = StateRecorder(port)
     try:
-        if rec.wait_for(lambda s: True, timeout=30) is None:
-            pytest.fail(f"robot published no state within 30 s:\n{proc.output()}")
+        rec.wait_ready(proc)
         yield proc, rec
     finally:
         rec.close()

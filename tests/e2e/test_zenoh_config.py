@@ -20,7 +20,7 @@ def test_robot_listens_where_its_config_file_says(tmp_path, port):
     proc = Proc([console_script("homie-robot"), "--sim", "--zenoh-config", str(cfg)], tmp_path / "robot.log")
     rec = StateRecorder(port)
     try:
-        assert rec.wait_for(lambda s: True, timeout=30) is not None, proc.output()
+        rec.wait_ready(proc)
     finally:
         rec.close()
         proc.stop()

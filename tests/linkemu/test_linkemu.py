@@ -6,12 +6,10 @@ feature it names is missing: no delay, no loss, no ordering, no cap, no cut.
 
 from __future__ import annotations
 
-import os
 import signal
 import statistics
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -34,10 +32,12 @@ def test_wifi_good_delay_and_jitter(link_emulator: LinkEmulator) -> None:
     probes.echo_server(link)
     rtt = probes.rtts(probes.ping(link, 200, 0.01))
     assert len(rtt) >= 180, f"{len(rtt)}/200 replies at 1 % loss per direction"
+    print(f"\nwifi-good: RTT median {probes.median(rtt):.2f} ms, {len(rtt)}/200 replies")
     assert 4.0 <= probes.median(rtt) <= 10.0, f"RTT median {probes.median(rtt):.2f} ms, want 2 x (3 ± 2) ms"
 
     owd = probes.one_way(link, 200, 0.01)["owd_ms"]
     q1, med, q3 = quartiles(owd)
+    print(f"wifi-good: one-way median {med:.2f} ms, IQR {q3 - q1:.2f} ms")
     assert 2.0 <= med <= 5.0, f"one-way median {med:.2f} ms, want about 3 ms"
     assert q3 - q1 >= 0.8, f"one-way IQR {q3 - q1:.2f} ms: uniform ±2 ms jitter gives about 2 ms"
 
@@ -45,6 +45,7 @@ def test_wifi_good_delay_and_jitter(link_emulator: LinkEmulator) -> None:
 def test_clean_link_adds_no_delay(link_emulator: LinkEmulator) -> None:
     probes.echo_server(link_emulator)
     rtt = probes.rtts(probes.ping(link_emulator, 100, 0.005))
+    print(f"\nclean: RTT median {probes.median(rtt):.3f} ms")
     assert len(rtt) == 100
     assert probes.median(rtt) < 2.0, f"clean RTT median {probes.median(rtt):.2f} ms"
 
@@ -55,6 +56,7 @@ def test_directions_are_independent_and_profile_changes_at_run_time(link_emulato
     assert link.profiles()["robot_to_cockpit"] == LinkProfile()
     c2r = probes.median(probes.one_way(link, 100, 0.005, frm="cockpit", to="robot")["owd_ms"])
     r2c = probes.median(probes.one_way(link, 100, 0.005, frm="robot", to="cockpit")["owd_ms"])
+    print(f"\nasymmetric: c2r median {c2r:.2f} ms (20 ms set), r2c median {r2c:.3f} ms (clean)")
     assert 19.0 <= c2r <= 26.0, f"cockpit->robot median {c2r:.2f} ms, want 20 ms"
     assert r2c < 3.0, f"robot->cockpit median {r2c:.2f} ms, want no added delay"
 
@@ -63,6 +65,7 @@ def test_directions_are_independent_and_profile_changes_at_run_time(link_emulato
 def test_loss_near_configured_percentage(link_emulator: LinkEmulator) -> None:
     got = probes.one_way(link_emulator, 2000, 0.001)
     lost = 2000 - got["count"]
+    print(f"\nwifi-bad: lost {lost}/2000 = {lost / 20:.2f} %")
     assert 0.02 <= lost / 2000 <= 0.09, f"lost {lost}/2000 = {lost / 20:.1f} %, want about 5 %"
     counted = link_emulator.stats().cockpit_to_robot.dropped.get("loss", 0)
     assert abs(counted - lost) <= 10, f"emulator counted {counted} losses, sink missed {lost}"
@@ -84,11 +87,13 @@ def test_rate_cap_limits_throughput(make_link) -> None:
     capped = make_link(LinkProfile(rate_mbit=8.0))
     got = probes.one_way(capped, count, interval, size=size)
     rate = probes.throughput_mbit(got, size, on_wire=True)
+    print(f"\n8 Mbit/s cap: {rate:.2f} Mbit/s IP ({probes.throughput_mbit(got, size):.2f} payload), 20 offered")
     assert 6.0 <= rate < 10.0, f"{rate:.2f} Mbit/s through an 8 Mbit/s cap"
     assert capped.stats().cockpit_to_robot.dropped.get("queue_full", 0) > 0
 
     clean = make_link("clean")
     free = probes.throughput_mbit(probes.one_way(clean, count, interval, size=size), size, on_wire=True)
+    print(f"no cap: {free:.2f} Mbit/s IP, 20 offered")
     assert free > 15.0, f"{free:.2f} Mbit/s without a cap: the relay itself is the bottleneck"
 
 
@@ -153,6 +158,7 @@ def test_cli_up_control_and_signal_cleanup() -> None:
     prefix = unique_prefix()
     up = subprocess.Popen([sys.executable, "-m", "homie_linkemu", "up", "--profile", "clean", "--prefix", prefix,
                            "--subnet", "78"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    link = probes.Attached(LinkNames(prefix, 78))
     try:
         banner = []
         for line in up.stdout:  # type: ignore[union-attr]
@@ -161,7 +167,6 @@ def test_cli_up_control_and_signal_cleanup() -> None:
                 break
         text = "".join(banner)
         assert f"ip netns exec {prefix}_robot homie-robot --sim --listen tcp/10.78.0.2:7447" in text, text
-        link = probes.Attached(LinkNames(prefix, 78))
         probes.echo_server(link)
         assert _cli("cut", "on", "--prefix", prefix).returncode == 0
         assert probes.ping(link, 10, 0.01, wait=0.2)["replies"] == []
@@ -170,7 +175,7 @@ def test_cli_up_control_and_signal_cleanup() -> None:
         done = _cli("profile", "wifi-bad", "--loss", "0", "--prefix", prefix)
         assert done.returncode == 0 and "10 ± 8 ms, 0 % loss, 8 Mbit/s cap" in done.stdout, done.stdout + done.stderr
         status = _cli("status", "--prefix", prefix)
-        assert "cut" in status.stdout and "received" in status.stdout
+        assert "dropped: cut 10" in status.stdout, status.stdout
         assert _cli("cut", "sideways", "--prefix", prefix).returncode == 2
         link.close()
         up.send_signal(signal.SIGTERM)
@@ -178,6 +183,7 @@ def test_cli_up_control_and_signal_cleanup() -> None:
         assert not netns.exists(f"{prefix}_robot") and not netns.exists(f"{prefix}_cockpit")
         assert not RunDir.for_prefix(prefix).path.exists()
     finally:
+        link.close()
         link_cleanup(up, prefix)
 
 

@@ -16,7 +16,8 @@ import time
 from typing import Any
 
 from . import control, netns
-from .emulator import TUN_NAME, LinkEmulator, LinkNames, remove_leftovers
+from .emulator import TUN_NAME, LinkEmulator, remove_leftovers
+from .names import LinkNames
 from .profiles import PRESETS, LinkProfile, get_profile
 from .rundir import PREFIX_RE, PrefixBusy, PrefixLock, RunDir, known_prefixes, owner_pid
 from .zenoh_config import write_zenoh_config

@@ -1,12 +1,13 @@
 """LinkEmulator: two namespaces, two TUNs, one relay, torn down whatever happens.
 
     with LinkEmulator("wifi-good") as link:
-        srv = link.run_in("robot", ["homie-robot", "--sim", "--listen", "tcp/10.77.0.2:7447"])
+        robot = link.run_in("robot", ["homie-robot", "--sim", "--listen", "tcp/10.77.0.2:7447",
+                                      "--zenoh-config", "no-shm.json5"])  # see zenoh_config
         link.cut(True); ...; link.cut(False)
         print(link.stats())
 
-Names come from a prefix (`hm` -> `hm_cockpit`, `hm_robot`) and addresses from a subnet
-index (77 -> 10.77.0.1 and 10.77.0.2), so several emulators can run side by side.
+Names come from a prefix (`hm` -> `hm_cockpit`, `hm_robot`, see names.py), so several
+emulators can run side by side; each owns its prefix through a lock (rundir.py).
 """
 
 from __future__ import annotations
@@ -16,74 +17,17 @@ import shutil
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
-from enum import Enum
 from typing import Any
 
 from . import netns, tun
 from .lane import DirectionStats
+from .names import Direction, LinkNames, directions
 from .profiles import LinkProfile, get_profile
 from .relay import Leg, Relay
-from .rundir import PrefixLock, RunDir, check_prefix
+from .rundir import PrefixLock, RunDir
 
 TUN_NAME = "emu0"
 MTU = 1500
-
-
-class Direction(str, Enum):
-    C2R = "cockpit_to_robot"
-    R2C = "robot_to_cockpit"
-
-
-def directions(which: str | Direction | None) -> list[str]:
-    """None/'both' -> both; also accepts 'c2r'/'r2c' and the full names."""
-    if which is None or which == "both":
-        return [d.value for d in Direction]
-    short = {"c2r": Direction.C2R.value, "r2c": Direction.R2C.value}
-    value = which.value if isinstance(which, Direction) else short.get(which, which)
-    if value not in {d.value for d in Direction}:
-        raise ValueError(f"direction {which!r}: use c2r, r2c or both")
-    return [value]
-
-
-@dataclass(frozen=True)
-class LinkNames:
-    """Namespace names and addresses of one emulator."""
-
-    prefix: str = "hm"
-    subnet: int = 77
-
-    def __post_init__(self) -> None:
-        check_prefix(self.prefix)
-        if not 0 <= self.subnet <= 255:
-            raise ValueError(f"subnet index must be 0..255, got {self.subnet}")
-
-    @property
-    def cockpit_ns(self) -> str:
-        return f"{self.prefix}_cockpit"
-
-    @property
-    def robot_ns(self) -> str:
-        return f"{self.prefix}_robot"
-
-    @property
-    def cockpit_addr(self) -> str:
-        return f"10.{self.subnet}.0.1"
-
-    @property
-    def robot_addr(self) -> str:
-        return f"10.{self.subnet}.0.2"
-
-    def ns(self, role: str) -> str:
-        """'cockpit'/'robot' or a full namespace name of this emulator -> namespace name."""
-        table = {"cockpit": self.cockpit_ns, "robot": self.robot_ns}
-        if role in table:
-            return table[role]
-        if role in table.values():
-            return role
-        raise ValueError(f"namespace {role!r}: use cockpit, robot, {self.cockpit_ns} or {self.robot_ns}")
-
-    def addr(self, role: str) -> str:
-        return self.cockpit_addr if self.ns(role) == self.cockpit_ns else self.robot_addr
 
 
 @dataclass(frozen=True)
@@ -167,7 +111,7 @@ class LinkEmulator:
         n = self.names
         self.stale_removed = remove_leftovers(n)
         ends = ((n.cockpit_ns, n.cockpit_addr), (n.robot_ns, n.robot_addr))
-        for ns, addr in ends:
+        for ns, _addr in ends:
             netns.add(ns)
             self._created.append(ns)
             netns.ip("link", "set", "dev", "lo", "up", netns=ns)

@@ -1,0 +1,42 @@
+"""The shipped Zenoh link configurations work: robot and cockpit drive through each pair."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from tests.e2e.procs import Proc, StateRecorder, console_script
+
+pytestmark = pytest.mark.e2e
+DEPLOY = Path(__file__).parents[2] / "deploy" / "zenoh"
+
+
+def localize(src: Path, dst: Path, port: int) -> Path:
+    text = src.read_text().replace("robot.local", "127.0.0.1").replace("0.0.0.0", "127.0.0.1")
+    dst.write_text(re.sub(r":7447", f":{port}", text))
+    return dst
+
+
+@pytest.mark.parametrize("pair", ["prio-links", "udp-commands"])
+def test_pair_carries_commands_and_state(pair, tmp_path, port):
+    robot_cfg = localize(DEPLOY / f"robot-{pair}.json5", tmp_path / "robot.json5", port)
+    cockpit_cfg = localize(DEPLOY / f"cockpit-{pair}.json5", tmp_path / "cockpit.json5", port)
+    robot = Proc([console_script("homie-robot"), "--sim", "--zenoh-config", str(robot_cfg)], tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(robot)
+        script = tmp_path / "s.txt"
+        script.write_text("0 left_arm=0,0,0,0,0,0,0\n2 left_arm=0,0,0,0.4,0,0,0\n3\n")
+        stats = tmp_path / "stats.json"
+        c = Proc([console_script("homie-cockpit"), "--zenoh-config", str(cockpit_cfg), "--input", "script", str(script),
+                  "--stats-json", str(stats)], tmp_path / "cockpit.log")
+        assert c.wait(timeout=30) == 0, c.output()
+        sent = json.loads(stats.read_text())["sent"]
+        final = rec.wait_for(lambda s: s.mode == "hold", timeout=2)
+        assert final is not None and final.counters["accepted"] >= 0.99 * sent
+    finally:
+        rec.close()
+        robot.stop()
