@@ -23,3 +23,7 @@ def free_port() -> int:
 @pytest.fixture
 def port() -> int:
     return free_port()
+
+
+# The link emulator's fixtures (`make_link`, `link_emulator`) for every test folder.
+from tests.linkemu.fixtures import link_emulator, make_link  # noqa: E402,F401

@@ -179,6 +179,11 @@ class RobotService:
             counters=counters,
             latency=self._latency,
             latency_samples_us=samples_us,
-            loop={"ticks": stats.ticks, "overruns": stats.overruns, "sim_time_ms": int(r.sim_time * 1000)},
+            loop={
+                "ticks": stats.ticks,
+                "overruns": stats.overruns,
+                "max_late_us": stats.max_late_ns // 1000,
+                "sim_time_ms": int(r.sim_time * 1000),
+            },
         )
         self._state_pub.put(state.to_bytes())

@@ -1,5 +1,7 @@
 """Fixtures for tests through the emulated Wi-Fi link (needs root and /dev/net/tun).
 
+Registered for all tests by `tests/conftest.py`.
+
 Two ways to get a running `LinkEmulator`, both torn down after the test, pass or fail:
 
 * `link_emulator`: one link; pick the profile by indirect parametrization, default "clean":

@@ -1,0 +1,120 @@
+"""Control over the emulated Wi-Fi link: no trip at 3 ± 2 ms / 1 % loss; a cut holds in time.
+
+Robot and cockpit run in two network namespaces joined by the link emulator, with the
+shipped UDP-commands Zenoh configuration (SHM off, so traffic really crosses the link).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.e2e.procs import console_script
+
+pytestmark = pytest.mark.e2e
+DEPLOY = Path(__file__).parents[2] / "deploy" / "zenoh"
+TRIALS = 50
+PORT = 7447
+
+
+def config(src: str, dst: Path, robot_addr: str) -> Path:
+    text = (DEPLOY / src).read_text().replace("robot.local", robot_addr)
+    text = text.replace("0.0.0.0", robot_addr)
+    # SHM off: both namespaces share /dev/shm, large payloads would skip the link.
+    text = text.replace("transport: {", "transport: {\n    shared_memory: { enabled: false },", 1)
+    dst.write_text(text)
+    return dst
+
+
+def read_states(path: Path) -> list[dict]:
+    out = []
+    if not path.exists():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            pass  # the last line may be half written
+    return out
+
+
+def wait_mode(path: Path, mode: str, after_ns: int, timeout: float) -> dict | None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        first = next((s for s in read_states(path) if s["t_ns"] >= after_ns and s["mode"] == mode), None)
+        if first is not None:
+            return first
+        time.sleep(0.02)
+    return None
+
+
+def test_wifi_good_no_trip_then_cuts_hold_within_150_ms(make_link, tmp_path, g1):
+    link = make_link("wifi-good", seed=3)
+    addr = link.names.robot_addr
+    robot_cfg = config("robot-udp-commands.json5", tmp_path / "robot.json5", addr)
+    cockpit_cfg = config("cockpit-udp-commands.json5", tmp_path / "cockpit.json5", addr)
+    dump = tmp_path / "states.jsonl"
+    logs = {n: open(tmp_path / f"{n}.log", "wb") for n in ("robot", "dump", "cockpit")}
+    robot = link.run_in("robot", [console_script("homie-robot"), "--sim", "--zenoh-config", str(robot_cfg),
+                                  "--engage-ramp", "0.3"], stdout=logs["robot"], stderr=subprocess.STDOUT)
+    dump_cfg = tmp_path / "dump.json5"  # the recorder sits beside the robot: no link in between
+    dump_cfg.write_text('{ mode: "peer", scouting: { multicast: { enabled: false } } }')
+    rec = link.run_in("robot", [sys.executable, str(Path(__file__).with_name("state_dump.py")), f"tcp/{addr}:{PORT}",
+                                "g1a", str(dump), str(dump_cfg)], stdout=logs["dump"], stderr=subprocess.STDOUT)
+    script = tmp_path / "slow.txt"
+    lines = [f"{t} left_arm={0.15 * np.sin(t / 3):.3f},0,0,0.3,0,0,0 right_arm=0,0,0,0.3,0,0,0" for t in range(0, 241)]
+    script.write_text("\n".join(lines) + "\n")
+    cockpit = link.run_in("cockpit", [console_script("homie-cockpit"), "--zenoh-config", str(cockpit_cfg),
+                                      "--input", "script", str(script), "--lease-wait", "30"],
+                          stdout=logs["cockpit"], stderr=subprocess.STDOUT)
+    try:
+        start = time.time_ns()
+        assert wait_mode(dump, "teleop", 0, timeout=60), (tmp_path / "robot.log").read_text()
+        time.sleep(5.0)  # phase 1: the wifi-good link, no cut
+        s = read_states(dump)
+        steady = [x for x in s if x["t_ns"] > start]
+        assert steady[-1]["mode"] == "teleop"
+        assert steady[-1]["counters"]["watchdog_trips"] == 0, "watchdog tripped on wifi-good"
+        trips_before = steady[-1]["counters"]["watchdog_trips"]
+
+        hold_ms = []
+        for trial in range(TRIALS):
+            t_cut = time.time_ns()
+            link.cut(True)
+            held = wait_mode(dump, "hold", t_cut, timeout=2.0)
+            assert held is not None, f"trial {trial}: no hold after the cut"
+            # From the last valid command the robot accepted to the state saying hold.
+            hold_ms.append((held["t_ns"] - held["cmd"]["t_recv_ns"]) / 1e6)
+            time.sleep(0.1)
+            link.cut(False)
+            t_heal = time.time_ns()
+            assert wait_mode(dump, "teleop", t_heal, timeout=5.0), f"trial {trial}: no re-engage"
+        states = read_states(dump)
+    finally:
+        for p in (cockpit, rec, robot):
+            p.terminate()
+        for p in (cockpit, rec, robot):
+            p.wait(timeout=10)
+        for f in logs.values():
+            f.close()
+
+    worst = max(hold_ms)
+    print(f"link cut -> hold: median {np.median(hold_ms):.1f} ms, worst of {TRIALS} {worst:.1f} ms")
+    assert worst <= 150.0, hold_ms
+    # Each heal went through the gate (hold -> engaging -> teleop) and the arm targets did not move while held.
+    modes = [x["mode"] for x in states]
+    arm = g1.arm_idx
+    for i in range(1, len(states)):
+        if modes[i - 1] == "hold" and modes[i] not in ("hold", "home"):
+            assert modes[i] in ("engaging", "engage_blocked"), f"left hold straight to {modes[i]}"
+        if modes[i - 1] == "hold" and modes[i] == "hold":
+            moved = np.abs(np.array(states[i]["q_target"])[arm] - np.array(states[i - 1]["q_target"])[arm]).max()
+            assert moved < 1e-6, "arm targets moved while in hold"
+    final_trips = states[-1]["counters"]["watchdog_trips"]
+    assert final_trips - trips_before >= TRIALS  # every cut tripped it, as it must
