@@ -135,3 +135,13 @@ def test_fall_without_harness_goes_to_damping(g1):
         if r.tick(1) == "damping":
             break
     assert r.ctl.supervisor.mode == "damping" and "fall detected" in r.ctl.supervisor.reason
+
+
+def test_silent_holder_loses_the_lease_after_one_second(rig):
+    rig.tick(10, arms=rig.arms())
+    epoch = rig.lease.epoch
+    assert rig.lease.holder == 5
+    rig.tick(49)  # 0.98 s of silence: still the holder (in hold)
+    assert rig.lease.holder == 5 and rig.ctl.supervisor.mode == "hold"
+    rig.tick(3)
+    assert rig.lease.holder is None and rig.lease.epoch == epoch + 1 and rig.lease.counters.lapsed == 1
