@@ -54,6 +54,7 @@ class RobotProfile:
     model_file: str
     pelvis_body: str
     imu_site: str
+    foot_bodies: tuple[str, ...]
     standing_pelvis_height: float
     loco: LocoLimits
     joints: tuple[JointSpec, ...]
@@ -165,6 +166,7 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
         model_file=raw["model_file"],
         pelvis_body=raw["pelvis_body"],
         imu_site=raw["imu_site"],
+        foot_bodies=tuple(raw.get("foot_bodies", ())),
         standing_pelvis_height=float(raw["standing_pelvis_height"]),
         loco=LocoLimits(
             vx=tuple(loco["vx"]),

@@ -23,11 +23,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="g1a", help="robot id, the key prefix homie/<robot>/ (default g1a)")
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
+    p.add_argument("--policy", metavar="CKPT", help="π_loco checkpoint (.onnx, .pt): the robot walks")
+    p.add_argument("--policy-profile", metavar="NAME|TOML", help="policy layout (default: CKPT's .toml, else homie_g1)")
     p.add_argument(
         "--harness",
         action=argparse.BooleanOptionalAction,
-        default=True,
-        help="sim: elastic band holding the pelvis up (default on until a walking policy ships)",
+        default=None,
+        help="sim: elastic band holding the pelvis up (default: on without --policy, off with it)",
     )
     s = p.add_argument_group("safety")
     s.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
@@ -70,28 +72,35 @@ def main(argv: list[str] | None = None) -> int:
                 lease_silence_s=args.lease_silence,
             ),
             upper_body_max_vel=args.max_vel,
-            harness=args.harness,
+            harness=args.harness if args.harness is not None else args.policy is None,
             rt_priority=args.rt_priority,
+            policy=args.policy,
+            policy_profile=args.policy_profile,
         )
         profile = load_profile(cfg.profile)
+        locomotion = None
+        if cfg.policy is not None:
+            from homie_robot.loco.runner import LocoRunner
+
+            locomotion = LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
         backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness))
         zopts = ZenohOptions.from_args(args)
         if not zopts.listen and zopts.config_file is None:
             zopts.listen = [DEFAULT_ENDPOINT]
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
-    except (AssetError, SessionError, ValueError) as exc:
+    except (AssetError, SessionError, ValueError, RuntimeError) as exc:
         print(f"homie-robot: error: {exc}", file=sys.stderr)
         return 2
     from homie_robot.service import RobotService
 
     try:
         log.info(
-            "%s: %s backend, %s, %.0f Hz control x%.2g speed, harness %s",
+            "%s: %s backend, %s, %.0f Hz control x%.2g speed, harness %s, legs: %s",
             cfg.robot, cfg.backend, ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
-            "on" if cfg.harness else "off",
+            "on" if cfg.harness else "off", cfg.policy or "default pose (no policy)",
         )
-        RobotService(cfg, profile, backend, session, shutdown).run()
+        RobotService(cfg, profile, backend, session, shutdown, locomotion).run()
     finally:
         session.close()
         backend.close()

@@ -18,6 +18,8 @@ class RobotServiceConfig:
     upper_body_max_vel: float = 3.0  # rad/s, slew limit on arm and waist targets
     hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
     harness: bool = True  # sim only: elastic band holding the pelvis up
+    policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
+    policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1
     headless: bool = True
     rt_priority: int = 10  # SCHED_FIFO for communication threads; 0 = off (homie_common.realtime)
 

@@ -14,6 +14,7 @@ from homie_common.profiles import RobotProfile
 from homie_robot.backends import BackendReading, RobotBackend
 from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
+from homie_robot.loco.runner import LocoRunner
 from homie_robot.motion import Blend
 from homie_robot.supervisor import SafetyConfig, Supervisor
 from homie_robot.targets import TargetShaper
@@ -39,6 +40,7 @@ class Controller:
         control_hz: float,
         upper_body_max_vel: float,
         hand_max_vel: float,
+        locomotion: LocoRunner | None = None,
     ) -> None:
         self.profile = profile
         self.backend = backend
@@ -53,6 +55,7 @@ class Controller:
         self._upper = np.concatenate([profile.indices("waist"), profile.arm_idx, profile.hand_idx])
         self._zero_kp = np.zeros(len(profile.joints))
         self._motion: Blend | None = None
+        self.locomotion = locomotion  # None: the legs hold the default pose (harness on)
 
     def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
         pr, sup, r = self.profile, self.supervisor, self.reading
@@ -80,8 +83,15 @@ class Controller:
             self.loco[:3] = 0.0  # no motion command unless an operator or a policy drives
 
         targets = self.shaper.step(self.dt)
-        kp = self._zero_kp if mode == "damping" else pr.kp
-        self.backend.set_targets(targets, kp, pr.kd)
+        kp, kd = pr.kp, pr.kd
+        if self.locomotion is not None:
+            legs = self.locomotion.step(r, self.loco)
+            targets = targets.copy()
+            kp, kd = kp.copy(), kd.copy()
+            targets[legs.idx], kp[legs.idx], kd[legs.idx] = legs.q, legs.kp, legs.kd
+        if mode == "damping":
+            kp = self._zero_kp
+        self.backend.set_targets(targets, kp, kd)
         self.backend.step(self.dt)
         self.reading = self.backend.read()
         return latest, counters

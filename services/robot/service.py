@@ -30,6 +30,7 @@ from homie_robot.config import RobotServiceConfig
 from homie_robot.controller import Controller
 from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
+from homie_robot.loco.runner import LocoRunner
 
 log = logging.getLogger("homie.robot")
 
@@ -42,6 +43,7 @@ class RobotService:
         backend: RobotBackend,
         session: zenoh.Session,
         shutdown: ShutdownSignal,
+        locomotion: LocoRunner | None = None,
     ) -> None:
         self.cfg = cfg
         self.profile = profile
@@ -53,7 +55,8 @@ class RobotService:
         self.lease = LeaseArbiter(on_change=self._on_lease_change)
         self.intake = CommandIntake(profile, self.lease)
         self.controller = Controller(
-            profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel, cfg.hand_max_vel
+            profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel,
+            cfg.hand_max_vel, locomotion,
         )
         self._ticks = 0
         self._latency: dict[str, int] = {"n": 0}

@@ -16,7 +16,7 @@ import pytest
 from homie_linkemu import LinkEmulator, LinkNames, LinkProfile, netns, unavailable_reason
 from homie_linkemu.rundir import PrefixBusy, RunDir
 from tests.linkemu import probes
-from tests.linkemu.conftest import unique_prefix
+from tests.linkemu.fixtures import unique_prefix
 
 needs_emulator = pytest.mark.skipif(unavailable_reason() is not None, reason=str(unavailable_reason()))
 

@@ -24,6 +24,8 @@ class BackendReading:
     imu_gyro: np.ndarray  # rad/s, pelvis frame
     base_height: float  # m, pelvis above the floor
     sim_time: float
+    pelvis_above_feet: float = 0.0  # m, pelvis above the mean of the profile's foot bodies
+    base_lin_vel: np.ndarray | None = None  # m/s, world frame, where the backend knows it
 
 
 class RobotBackend(Protocol):

@@ -57,6 +57,7 @@ class MujocoBackend:
         if not gyros:
             raise ValueError(f"model has no gyro on site {profile.imu_site}")
         self._gyro_adr = int(m.sensor_adr[gyros[0]])
+        self._feet = np.array([m.body(b).id for b in profile.foot_bodies], dtype=np.intp)
         self._floating_qadr = int(m.jnt_qposadr[0]) if m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE else None
         self.harness = harness
         self.harness_cfg = harness_cfg or HarnessConfig()
@@ -109,13 +110,17 @@ class MujocoBackend:
         d = self.data
         a = self._floating_qadr
         quat = d.qpos[a + 3 : a + 7].copy() if a is not None else np.array([1.0, 0, 0, 0])
+        pelvis_z = float(d.xpos[self._pelvis][2])
+        feet_z = float(d.xpos[self._feet, 2].mean()) if self._feet.size else 0.0
         return BackendReading(
             q=d.qpos[self._qadr].copy(),
             dq=d.qvel[self._vadr].copy(),
             imu_quat=quat,
             imu_gyro=d.sensordata[self._gyro_adr : self._gyro_adr + 3].copy(),
-            base_height=float(d.xpos[self._pelvis][2]),
+            base_height=pelvis_z,
             sim_time=float(d.time),
+            pelvis_above_feet=pelvis_z - feet_z,
+            base_lin_vel=d.qvel[0:3].copy() if a is not None else None,
         )
 
     def close(self) -> None:

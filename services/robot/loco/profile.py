@@ -1,0 +1,104 @@
+"""A policy profile: what a locomotion checkpoint sees and drives, as data.
+
+Lives beside the checkpoint (`walk.onnx` -> `walk.toml`) or is named with
+`--policy-profile`; another observation layout is a new profile, not new code.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+FRAME_FIXED = 4 + 3 + 3  # command, angular velocity, projected gravity
+
+
+@dataclass(frozen=True)
+class PolicyProfile:
+    name: str
+    input: str
+    output: str
+    history: int
+    joints: tuple[str, ...]
+    actions: tuple[str, ...]
+    held: dict[str, float]
+    command_scale: np.ndarray
+    ang_vel_scale: float
+    gravity_scale: float
+    dof_pos_scale: float
+    dof_vel_scale: float
+    action_scale: float
+    action_clip: float
+    height_offset: float
+    default_pose: dict[str, float]
+    kp: np.ndarray
+    kd: np.ndarray
+
+    @property
+    def frame_size(self) -> int:
+        return FRAME_FIXED + 2 * len(self.joints) + len(self.actions)
+
+    @property
+    def obs_size(self) -> int:
+        return self.history * self.frame_size
+
+    def defaults(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        return np.array([self.default_pose.get(n, 0.0) for n in names])
+
+
+def _parse(text: str, where: str) -> PolicyProfile:
+    raw = tomllib.loads(text)
+    try:
+        sc = raw["scales"]
+        p = PolicyProfile(
+            name=raw["name"],
+            input=raw.get("input", "input"),
+            output=raw.get("output", "output"),
+            history=int(raw["history"]),
+            joints=tuple(raw["joints"]),
+            actions=tuple(raw["actions"]),
+            held={k: float(v) for k, v in raw.get("held", {}).items()},
+            command_scale=np.array(sc["command"], dtype=np.float64),
+            ang_vel_scale=float(sc["ang_vel"]),
+            gravity_scale=float(sc.get("gravity", 1.0)),
+            dof_pos_scale=float(sc.get("dof_pos", 1.0)),
+            dof_vel_scale=float(sc["dof_vel"]),
+            action_scale=float(raw["action_scale"]),
+            action_clip=float(raw["action_clip"]),
+            height_offset=float(raw.get("height_offset", 0.0)),
+            default_pose={k: float(v) for k, v in raw.get("default_pose", {}).items()},
+            kp=np.array(raw["gains"]["kp"], dtype=np.float64),
+            kd=np.array(raw["gains"]["kd"], dtype=np.float64),
+        )
+    except KeyError as exc:
+        raise ValueError(f"policy profile {where}: missing {exc.args[0]!r}") from None
+    if len(p.command_scale) != 4:
+        raise ValueError(f"policy profile {where}: scales.command needs 4 values")
+    if len(p.kp) != len(p.actions) or len(p.kd) != len(p.actions):
+        raise ValueError(f"policy profile {where}: gains need one kp and kd per action joint ({len(p.actions)})")
+    return p
+
+
+def load_policy_profile(name_or_path: str | Path) -> PolicyProfile:
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        try:
+            return _parse(path.read_text(), str(path))
+        except OSError as exc:
+            raise ValueError(f"policy profile {path}: {exc}") from None
+    try:
+        text = resources.files("homie_robot.loco").joinpath(f"profiles/{name_or_path}.toml").read_text()
+    except FileNotFoundError:
+        raise ValueError(f"no policy profile named {name_or_path!r}") from None
+    return _parse(text, str(name_or_path))
+
+
+def profile_for_checkpoint(checkpoint: Path, explicit: str | None) -> PolicyProfile:
+    """The explicit profile, else `<checkpoint>.toml` beside it, else the HOMIE G1 layout."""
+    if explicit:
+        return load_policy_profile(explicit)
+    beside = checkpoint.with_suffix(".toml")
+    return load_policy_profile(beside if beside.is_file() else "homie_g1")
