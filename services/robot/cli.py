@@ -18,7 +18,10 @@ log = logging.getLogger("homie.robot")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="homie-robot", description="Run a homie robot service (MuJoCo G1 with --sim).")
+    p = argparse.ArgumentParser(
+        prog="homie-robot",
+        description="Run a homie robot service (MuJoCo G1 with --sim). `homie-robot eval-loco --help`: score a π_loco.",
+    )
     p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware")
     p.add_argument("--robot", default="g1a", help="robot id, the key prefix homie/<robot>/ (default g1a)")
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
@@ -48,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["eval-loco"]:
+        from homie_robot.loco.eval_cli import main as eval_main
+
+        return eval_main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
