@@ -26,6 +26,7 @@ class RateLoop:
         self.period_ns = int(round(1e9 / hz))
         self.stop = stop or threading.Event()
         self.stats = RateStats()
+        self.late_ns = 0  # how late the latest tick started against its schedule
         self._next_ns: int | None = None
 
     @property
@@ -45,6 +46,7 @@ class RateLoop:
         elif late < 0:
             if self.stop.wait(-late / 1e9):
                 return False
+        self.late_ns = max(0, time.monotonic_ns() - self._next_ns)
         self._next_ns += self.period_ns
         self.stats.ticks += 1
         return not self.stop.is_set()

@@ -50,6 +50,7 @@ class RobotState:
     imu_quat: np.ndarray = field(default_factory=lambda: np.array([1, 0, 0, 0], _F32))
     imu_gyro: np.ndarray = field(default_factory=lambda: np.zeros(3, _F32))
     base_height: float = 0.0
+    base_vel: np.ndarray | None = None  # m/s, world frame, where the backend knows it
     cmd: CommandEcho | None = None
     lease_holder: int | None = None
     lease_epoch: int = 0
@@ -84,6 +85,8 @@ class RobotState:
         }
         if self.joint_names is not None:
             msg["joint_names"] = self.joint_names
+        if self.base_vel is not None:
+            msg["base_vel"] = pack_array(self.base_vel)
         if self.engage_error is not None:
             msg["engage_error"] = pack_array(self.engage_error)
         if self.latency_samples_us is not None:
@@ -114,6 +117,7 @@ class RobotState:
             imu_quat=unpack_array(imu.get("quat")),
             imu_gyro=unpack_array(imu.get("gyro")),
             base_height=m.get("base_height", 0.0),
+            base_vel=unpack_array(m["base_vel"]) if "base_vel" in m else None,
             cmd=None if cmd is None else CommandEcho(**cmd),
             lease_holder=lease.get("holder"),
             lease_epoch=lease.get("epoch", 0),

@@ -172,6 +172,7 @@ class RobotService:
             imu_quat=r.imu_quat,
             imu_gyro=r.imu_gyro,
             base_height=r.base_height,
+            base_vel=r.base_lin_vel,
             cmd=echo,
             lease_holder=lease.holder,
             lease_epoch=lease.epoch,
