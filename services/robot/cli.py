@@ -22,7 +22,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="homie-robot",
         description="Run a homie robot service (MuJoCo G1 with --sim). `homie-robot eval-loco --help`: score a π_loco.",
     )
-    p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware")
+    p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
+    p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
+    p.add_argument("--iface", help="unitree: the network interface on the robot's network (e.g. eth0)")
     p.add_argument("--robot", default="g1a", help="robot id, the key prefix homie/<robot>/ (default g1a)")
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
@@ -62,15 +64,16 @@ def main(argv: list[str] | None = None) -> int:
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
         stream=sys.stderr,
     )
-    if not args.sim:
-        print("homie-robot: error: no real-robot backend yet; run with --sim", file=sys.stderr)
+    backend_name = "sim" if args.sim else args.backend
+    if backend_name is None:
+        print("homie-robot: error: choose --sim (MuJoCo G1) or --backend unitree (the real G1)", file=sys.stderr)
         return 2
     try:
         check_id("robot", args.robot)
         cfg = RobotServiceConfig(
             robot=args.robot,
             profile=args.profile,
-            backend="sim",
+            backend=backend_name,
             speed=args.speed,
             safety=SafetyConfig(
                 watchdog_s=args.watchdog_ms / 1000.0,
@@ -91,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             from homie_robot.loco.runner import LocoRunner
 
             locomotion = LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
-        backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness))
+        backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))
         zopts = ZenohOptions.from_args(args)
         if not zopts.listen and zopts.config_file is None:
             zopts.listen = [DEFAULT_ENDPOINT]

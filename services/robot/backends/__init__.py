@@ -44,8 +44,9 @@ class RobotBackend(Protocol):
 
 @dataclass
 class BackendOptions:
-    harness: bool = True
-    headless: bool = True
+    harness: bool = True  # sim only
+    headless: bool = True  # sim only
+    interface: str | None = None  # real robot: the network interface on the G1's network
 
 
 def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
@@ -54,8 +55,15 @@ def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
     return MujocoBackend(profile, harness=opts.harness)
 
 
+def _make_unitree(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
+    from homie_robot.backends.unitree_g1 import UnitreeG1Backend, load_unitree_sdk
+
+    return UnitreeG1Backend(profile, load_unitree_sdk(), interface=opts.interface)
+
+
 BACKENDS: dict[str, Callable[[RobotProfile, BackendOptions], RobotBackend]] = {
     "sim": _make_sim,
+    "unitree": _make_unitree,
 }
 
 
