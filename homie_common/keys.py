@@ -46,6 +46,11 @@ class RobotKeys:
         """Every change of holder, published by the robot (msgpack {holder, epoch, name, why, t_ns})."""
         return f"{self.prefix}/lease/events"
 
+    @property
+    def sim_state(self) -> str:
+        """Simulator only: the full MuJoCo qpos each tick, so other processes can render the scene."""
+        return f"{self.prefix}/sim/state"
+
     def video(self, camera: str) -> str:
         return f"{self.prefix}/video/{check_id('camera', camera)}"
 

@@ -132,3 +132,19 @@ class RobotState:
             ),
             loop=m.get("loop", {}),
         )
+
+
+def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray) -> bytes:
+    """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)}."""
+    return msgpack.packb(
+        {"v": STATE_VERSION, "t_ns": t_ns, "sim_time": sim_time, "qpos": np.ascontiguousarray(qpos, "<f8").tobytes()}
+    )
+
+
+def unpack_sim_state(data: bytes) -> tuple[int, float, np.ndarray]:
+    """(t_ns, sim_time, qpos); raises ValueError on anything else."""
+    try:
+        m = msgpack.unpackb(data, raw=False)
+        return int(m["t_ns"]), float(m["sim_time"]), np.frombuffer(m["qpos"], dtype="<f8").copy()
+    except Exception as exc:
+        raise ValueError(f"not a sim state message: {exc}") from exc

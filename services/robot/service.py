@@ -23,7 +23,7 @@ from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
 from homie_common.realtime import RealtimePromoter, current_thread_id
 from homie_common.session import ShutdownSignal
-from homie_common.state import CommandEcho, RobotState
+from homie_common.state import CommandEcho, RobotState, pack_sim_state
 from homie_common.stats import summarize
 from homie_robot.backends import BackendReading, RobotBackend
 from homie_robot.config import RobotServiceConfig
@@ -69,6 +69,8 @@ class RobotService:
         self._lease_q = s.declare_queryable(k.lease, self._on_lease_query)
         self._state_pub = qos.STATE.publisher(s, k.state)
         self._lease_pub = s.declare_publisher(k.lease_events)
+        # A simulator also publishes its full state, so the video service can render the scene.
+        self._sim_pub = qos.STATE.publisher(s, k.sim_state) if hasattr(self.backend, "qpos") else None
         self._cmd_sub = s.declare_subscriber(k.cmd, zenoh.handlers.FifoChannel(1024))
         self._rx = threading.Thread(target=self._receive_loop, name="cmd-rx", daemon=True)
         self._rx.start()
@@ -140,6 +142,8 @@ class RobotService:
         while self._lease_events:
             self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
         self._publish(self.controller.reading, latest, counters)
+        if self._sim_pub is not None:
+            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos()))
         self._ticks += 1
 
     def _publish(self, r: BackendReading, latest: AcceptedCommand | None, counters: dict) -> None:

@@ -123,5 +123,9 @@ class MujocoBackend:
             base_lin_vel=d.qvel[0:3].copy() if a is not None else None,
         )
 
+    def qpos(self) -> np.ndarray:
+        """The full MuJoCo state vector, for renderers in other processes."""
+        return self.data.qpos.copy()
+
     def close(self) -> None:
         pass
