@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--auto", action="store_true",
         help="send as an autonomous source (SOURCE_AUTO), as a policy does; an operator may take over",
     )
+    p.add_argument("--web", metavar="HOST:PORT", help="serve the operator's web page (FPV, status, controls)")
+    p.add_argument("--camera", default="head", help="video camera shown on the web page (default head)")
     p.add_argument("--stats-json", type=Path, help="write a JSON summary of what was sent on exit")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
@@ -91,15 +93,28 @@ def main(argv: list[str] | None = None) -> int:
     except (InputError, SessionError, ValueError) as exc:
         print(f"homie-cockpit: error: {exc}", file=sys.stderr)
         return 2
-    from homie_cockpit.cockpit import run_cockpit
+    from homie_cockpit.cockpit import Cockpit
     from homie_cockpit.status import StatusLine
 
+    cockpit = Cockpit(cfg, profile, device, session, shutdown, StatusLine())
+    web = video = None
     try:
-        stats = run_cockpit(cfg, profile, device, session, shutdown, StatusLine())
-    except LeaseError as exc:
+        if args.web:
+            web, video = _start_web(args, cockpit, session)
+        cockpit.take_control()
+        stats = cockpit.run()
+        if web is not None and not shutdown.is_set():
+            log.info("input ended; the operator page stays up until Ctrl-C")
+            shutdown.wait()
+    except (LeaseError, ValueError, RuntimeError) as exc:
         print(f"homie-cockpit: error: {exc}", file=sys.stderr)
-        return 3
+        return 3 if isinstance(exc, LeaseError) else 2
     finally:
+        if web is not None:
+            web.stop()
+        if video is not None:
+            video.close()
+        cockpit.close()
         session.close()
     log.info(
         "sent %d packets in %.2f s (%.1f Hz, %d overruns), ended by %s",
@@ -108,6 +123,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.stats_json:
         args.stats_json.write_text(json.dumps(stats.to_dict(), indent=2))
     return 0
+
+
+def _start_web(args, cockpit, session):
+    from homie_cockpit.web.server import WebCockpit, parse_host_port
+
+    host, port = parse_host_port(args.web)
+    try:
+        from homie_video.receiver import VideoReceiver
+    except ImportError:
+        log.warning("homie_video is not installed: the page shows no video")
+        video = None
+    else:
+        video = VideoReceiver(session, args.robot, args.camera)
+    web = WebCockpit(cockpit, video, host, port)
+    web.start()
+    return web, video
 
 
 if __name__ == "__main__":

@@ -1,21 +1,27 @@
-"""The cockpit's sender: take the lease, then send one packet per tick from the input."""
+"""The cockpit's sender: one packet per tick from the input, while it holds the lease.
+
+`Cockpit` is also what the web page drives: take and release control, engage, e-stop
+are thread-safe calls; the sender loop owns timing and the publisher.
+"""
 
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from dataclasses import asdict, dataclass
 
+import numpy as np
 import zenoh
 
 from homie_cockpit.config import CockpitConfig
-from homie_cockpit.inputs import InputDevice
-from homie_cockpit.lease_client import acquire, lease_request
+from homie_cockpit.inputs import InputDevice, TeleopFrame
+from homie_cockpit.lease_client import LeaseError, acquire, lease_request
 from homie_cockpit.sender import PacketBuilder
 from homie_cockpit.status import StateWatch, StatusLine, format_status
 from homie_common import qos
 from homie_common.keys import RobotKeys, source_instance
-from homie_common.lease import LeaseRequest
+from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop, RateMeter
 from homie_common.realtime import RealtimePromoter
@@ -39,6 +45,125 @@ class CockpitStats:
         return asdict(self)
 
 
+class Cockpit:
+    def __init__(
+        self,
+        cfg: CockpitConfig,
+        profile: RobotProfile,
+        device: InputDevice,
+        session: zenoh.Session,
+        shutdown: ShutdownSignal,
+        status: StatusLine | None = None,
+    ) -> None:
+        self.cfg, self.profile, self.device = cfg, profile, device
+        self.session, self.shutdown, self.status = session, shutdown, status
+        self.keys = RobotKeys(cfg.robot)
+        self._token = session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(cfg.source_id)))
+        self.watch = StateWatch(session, self.keys)
+        self._pub = qos.COMMAND.publisher(session, self.keys.cmd)
+        self.builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
+        self.meter = RateMeter()
+        self.holding = False
+        self.last_frame: TeleopFrame | None = None
+        self.sent = 0
+        self._estop = False
+        self._lock = threading.Lock()
+
+    # ---- control, from any thread -----------------------------------------------------
+    def take_control(self, wait_s: float | None = None) -> LeaseReply:
+        reply = acquire(
+            self.session, self.keys, self.cfg.source_id, self.cfg.name,
+            self.cfg.lease_wait_s if wait_s is None else wait_s, self.shutdown.event,
+            auto=self.cfg.auto, queue=self.cfg.queue_for_lease,
+        )
+        with self._lock:
+            self.builder.epoch, self.holding, self._estop = reply.epoch, True, False
+        log.info("lease acquired on %s: source %d, epoch %d", self.cfg.robot, self.cfg.source_id, reply.epoch)
+        return reply
+
+    def release_control(self) -> LeaseReply | None:
+        with self._lock:
+            was, self.holding = self.holding, False
+        if not was:
+            return None
+        return lease_request(self.session, self.keys, LeaseRequest("release", self.cfg.source_id, self.cfg.name), 0.5)
+
+    def engage(self) -> LeaseReply | None:
+        """Leave damping (after an e-stop): the robot then runs the engage gate again."""
+        with self._lock:
+            self._estop = False
+        return lease_request(self.session, self.keys, LeaseRequest("engage", self.cfg.source_id, self.cfg.name), 1.0)
+
+    def estop(self) -> None:
+        """Every packet from now on carries ESTOP, until `engage`."""
+        with self._lock:
+            self._estop = True
+
+    @property
+    def estopped(self) -> bool:
+        return self._estop
+
+    # ---- the sender loop --------------------------------------------------------------
+    def run(self) -> CockpitStats:
+        cfg = self.cfg
+        realtime = RealtimePromoter(cfg.rt_priority)  # the sender loop included: it is the clock
+        realtime.refresh()
+        loop = RateLoop(cfg.rate_hz, stop=self.shutdown.event)
+        first_ns, last_ns, ended_by = 0, 0, "signal"
+        self.device.start()
+        t0 = time.monotonic()
+        try:
+            while loop.wait():
+                frame = self.device.read(time.monotonic() - t0)
+                if frame is None:
+                    ended_by = "input"
+                    break
+                with self._lock:
+                    if self._estop:
+                        frame.estop = True
+                    self.last_frame = frame
+                    packet = self.builder.build(frame) if self.holding else None
+                if packet is not None:
+                    self._pub.put(packet)
+                    last_ns = time.time_ns()
+                    first_ns = first_ns or last_ns
+                    self.sent += 1
+                    self.meter.tick()
+                if self.sent % 1000 == 1:
+                    realtime.refresh()  # Zenoh may have started threads since
+                state = self.watch.poll()  # keeps `watch.latest` fresh for the status line and the web page
+                if self.status is not None:
+                    self.status.show(format_status(self.meter.rate(), self.sent, state, cfg.source_id))
+        finally:
+            self.device.close()
+            if self.status is not None:
+                self.status.end()
+            release = self.release_control()
+            if release is not None and not release.ok:
+                log.warning("lease release refused: %s", release.reason)
+        return CockpitStats(
+            source_id=cfg.source_id, epoch=self.builder.epoch, sent=self.sent, first_send_ns=first_ns,
+            last_send_ns=last_ns, duration_s=time.monotonic() - t0, overruns=loop.stats.overruns, ended_by=ended_by,
+        )
+
+    def close(self) -> None:
+        self._token.undeclare()
+
+    def snapshot(self) -> dict:
+        """What the operator's page shows about the cockpit itself."""
+        f = self.last_frame
+        return {
+            "source_id": self.cfg.source_id,
+            "holding": self.holding,
+            "estop": self._estop,
+            "rate_hz": round(self.meter.rate(), 1),
+            "sent": self.sent,
+            "input": self.device.name,
+            "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
+            "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
+        }
+
+
 def run_cockpit(
     cfg: CockpitConfig,
     profile: RobotProfile,
@@ -47,56 +172,13 @@ def run_cockpit(
     shutdown: ShutdownSignal,
     status: StatusLine | None = None,
 ) -> CockpitStats:
-    keys = RobotKeys(cfg.robot)
-    token = session.liveliness().declare_token(keys.alive("cockpit", source_instance(cfg.source_id)))
-    watch = StateWatch(session, keys)
-    pub = qos.COMMAND.publisher(session, keys.cmd)
-    builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
-    if cfg.queue_for_lease:
-        log.info("waiting for the lease of %s as source %d", cfg.robot, cfg.source_id)
-    reply = acquire(
-        session, keys, cfg.source_id, cfg.name, cfg.lease_wait_s, shutdown.event, auto=cfg.auto, queue=cfg.queue_for_lease
-    )
-    builder.epoch = reply.epoch
-    log.info("lease acquired on %s: source %d, epoch %d", cfg.robot, cfg.source_id, reply.epoch)
-
-    realtime = RealtimePromoter(cfg.rt_priority)  # the sender loop included: it is the clock
-    realtime.refresh()
-    loop = RateLoop(cfg.rate_hz, stop=shutdown.event)
-    sent, first_ns, last_ns, ended_by = 0, 0, 0, "signal"
-    device.start()
-    t0 = time.monotonic()
-    meter = RateMeter()
+    """Take the lease, then send until the input ends or a signal comes."""
+    cockpit = Cockpit(cfg, profile, device, session, shutdown, status)
     try:
-        while loop.wait():
-            frame = device.read(time.monotonic() - t0)
-            if frame is None:
-                ended_by = "input"
-                break
-            pub.put(builder.build(frame))
-            last_ns = time.time_ns()
-            first_ns = first_ns or last_ns
-            sent += 1
-            if sent % 1000 == 0:
-                realtime.refresh()  # Zenoh may have started threads since
-            if status is not None:
-                meter.tick()
-                status.show(format_status(meter.rate(), sent, watch.poll(), cfg.source_id))
+        cockpit.take_control()
+        return cockpit.run()
     finally:
-        device.close()
-        if status is not None:
-            status.end()
-        release = lease_request(session, keys, LeaseRequest("release", cfg.source_id, cfg.name), timeout=0.5)
-        if release is not None and not release.ok:
-            log.warning("lease release refused: %s", release.reason)
-        token.undeclare()
-    return CockpitStats(
-        source_id=cfg.source_id,
-        epoch=builder.epoch,
-        sent=sent,
-        first_send_ns=first_ns,
-        last_send_ns=last_ns,
-        duration_s=time.monotonic() - t0,
-        overruns=loop.stats.overruns,
-        ended_by=ended_by,
-    )
+        cockpit.close()
+
+
+__all__ = ["Cockpit", "CockpitStats", "LeaseError", "run_cockpit"]

@@ -1,0 +1,134 @@
+"""The operator's page in a real browser: headless Chromium (Debian's) driven by Playwright."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.conftest import free_port
+from tests.e2e.procs import Proc, StateRecorder, cockpit, console_script, robot
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="needs Debian's chromium (installed by .ci/run)"),
+]
+sync_api = pytest.importorskip("playwright.sync_api", reason="needs playwright (the test extra)")
+BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture
+def stack(tmp_path, port):
+    """A sim robot and a pattern video service on one Zenoh endpoint, plus a state recorder."""
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    video = Proc([console_script("homie-video"), "--robot", "g1a", "--source", "pattern", "--connect",
+                  f"tcp/127.0.0.1:{port}"], tmp_path / "video.log")
+    try:
+        rec.wait_ready(r)
+        yield port, rec
+    finally:
+        video.stop()
+        rec.close()
+        r.stop()
+
+
+@pytest.fixture
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def web_cockpit(tmp_path, port, script_text, name):
+    script = tmp_path / f"{name}.txt"
+    script.write_text(script_text)
+    web_port = free_port()
+    c = cockpit(port, tmp_path / f"{name}.log", "--input", "script", str(script), "--web", f"127.0.0.1:{web_port}")
+    return c, web_port
+
+
+def element_image(page, selector):
+    png = page.locator(selector).screenshot()
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+
+
+def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tmp_path):
+    port, _ = stack
+    c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n8\n", "short")
+    try:
+        page = browser.new_page()
+        for _ in range(50):  # the cockpit takes a moment to serve
+            try:
+                page.goto(f"http://127.0.0.1:{web_port}/")
+                break
+            except sync_api.Error:
+                time.sleep(0.2)
+        sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
+        sync_api.expect(page.locator("#video")).to_be_visible(timeout=10000)
+        first = element_image(page, "#video")
+        time.sleep(0.5)
+        second = element_image(page, "#video")
+        assert first.std() > 10 and second.std() > 10, "video image is blank"
+        assert np.abs(first.astype(int) - second.astype(int)).mean() > 1.0, "video image did not change"
+        sync_api.expect(page.locator("#videostat")).to_contain_text("fps")
+        sync_api.expect(page.locator("#lease")).to_contain_text("you")
+        # The script ends at 8 s: the cockpit stops sending and the robot holds.
+        sync_api.expect(page.locator("#mode")).to_have_text("hold", timeout=15000)
+    finally:
+        c.stop()
+
+
+def test_estop_button_puts_the_robot_in_damping(stack, browser, tmp_path):
+    port, rec = stack
+    c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n120\n", "long")
+    try:
+        page = browser.new_page()
+        for _ in range(50):
+            try:
+                page.goto(f"http://127.0.0.1:{web_port}/")
+                break
+            except sync_api.Error:
+                time.sleep(0.2)
+        sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
+        page.click("#estop")
+        sync_api.expect(page.locator("#mode")).to_have_text("damping", timeout=5000)
+        assert rec.wait_for(lambda s: s.mode == "damping" and "ESTOP" in s.reason, timeout=2)
+        page.click("#engage")
+        sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=10000)
+    finally:
+        c.stop()
+
+
+def test_no_video_is_shown_as_such(tmp_path, port, browser):
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(r)
+        c, web_port = web_cockpit(tmp_path, port, "0 vx=0\n60\n", "novideo")
+        try:
+            page = browser.new_page()
+            for _ in range(50):
+                try:
+                    page.goto(f"http://127.0.0.1:{web_port}/")
+                    break
+                except sync_api.Error:
+                    time.sleep(0.2)
+            sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
+            sync_api.expect(page.locator("#novideo")).to_be_visible()
+            sync_api.expect(page.locator("#novideo")).to_contain_text("No video")
+            assert not page.locator("#video").is_visible()
+        finally:
+            c.stop()
+    finally:
+        rec.close()
+        r.stop()
