@@ -68,6 +68,8 @@ class Cockpit:
         self.sent = 0
         self._estop = False
         self._lock = threading.Lock()
+        self._reacquiring = threading.Lock()
+        self._next_reacquire = 0.0
 
     # ---- control, from any thread -----------------------------------------------------
     def take_control(self, wait_s: float | None = None) -> LeaseReply:
@@ -132,6 +134,7 @@ class Cockpit:
                 if self.sent % 1000 == 1:
                     realtime.refresh()  # Zenoh may have started threads since
                 state = self.watch.poll()  # keeps `watch.latest` fresh for the status line and the web page
+                self._recover_lease(state)
                 if self.status is not None:
                     self.status.show(format_status(self.meter.rate(), self.sent, state, cfg.source_id))
         finally:
@@ -145,6 +148,29 @@ class Cockpit:
             source_id=cfg.source_id, epoch=self.builder.epoch, sent=self.sent, first_send_ns=first_ns,
             last_send_ns=last_ns, duration_s=time.monotonic() - t0, overruns=loop.stats.overruns, ended_by=ended_by,
         )
+
+    def _recover_lease(self, state) -> None:
+        """A link gap longer than the robot's lease silence ends our lease: take it back if it is free.
+
+        The robot then runs its engage gate, so nothing moves unless our pose matches.
+        """
+        if not self.holding or state is None or state.lease_epoch == self.builder.epoch or state.lease_holder is not None:
+            return
+        now = time.monotonic()
+        if now < self._next_reacquire or not self._reacquiring.acquire(blocking=False):
+            return
+        self._next_reacquire = now + 1.0
+
+        def retake() -> None:
+            try:
+                log.warning("lease lost (epoch %d now %d): taking it back", self.builder.epoch, state.lease_epoch)
+                self.take_control(wait_s=1.0)
+            except LeaseError as exc:
+                log.warning("could not take the lease back: %s", exc)
+            finally:
+                self._reacquiring.release()
+
+        threading.Thread(target=retake, name="lease-retake", daemon=True).start()
 
     def close(self) -> None:
         self._token.undeclare()

@@ -32,24 +32,35 @@ def config(src: str, dst: Path, robot_addr: str) -> Path:
     return dst
 
 
-def read_states(path: Path) -> list[dict]:
-    out = []
-    if not path.exists():
-        return out
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            pass  # the last line may be half written
-    return out
+class StateLog:
+    """Reads the recorder's JSON lines incrementally (the file grows to thousands of states)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.states, self._offset, self._partial = path, [], 0, ""
+
+    def read(self) -> list[dict]:
+        if self.path.exists():
+            with open(self.path) as f:
+                f.seek(self._offset)
+                chunk = f.read()
+                self._offset = f.tell()
+            lines = (self._partial + chunk).split("\n")
+            self._partial = lines.pop()  # a half-written last line waits for the next read
+            self.states += [json.loads(x) for x in lines if x]
+        return self.states
 
 
-def wait_mode(path: Path, mode: str, after_ns: int, timeout: float) -> dict | None:
+def wait_mode(log: StateLog, mode: str, after_ns: int, timeout: float) -> dict | None:
+    """The first state in `mode` stamped at or after `after_ns`."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        first = next((s for s in read_states(path) if s["t_ns"] >= after_ns and s["mode"] == mode), None)
-        if first is not None:
-            return first
+        states = log.read()
+        i = len(states)
+        while i > 0 and states[i - 1]["t_ns"] >= after_ns:
+            i -= 1
+        hit = next((s for s in states[i:] if s["mode"] == mode), None)
+        if hit is not None:
+            return hit
         time.sleep(0.02)
     return None
 
@@ -60,6 +71,7 @@ def test_wifi_good_no_trip_then_cuts_hold_within_150_ms(make_link, tmp_path, g1)
     robot_cfg = config("robot-udp-commands.json5", tmp_path / "robot.json5", addr)
     cockpit_cfg = config("cockpit-udp-commands.json5", tmp_path / "cockpit.json5", addr)
     dump = tmp_path / "states.jsonl"
+    states_log = StateLog(dump)
     logs = {n: open(tmp_path / f"{n}.log", "wb") for n in ("robot", "dump", "cockpit")}
     robot = link.run_in("robot", [console_script("homie-robot"), "--sim", "--zenoh-config", str(robot_cfg),
                                   "--engage-ramp", "0.3"], stdout=logs["robot"], stderr=subprocess.STDOUT)
@@ -75,9 +87,9 @@ def test_wifi_good_no_trip_then_cuts_hold_within_150_ms(make_link, tmp_path, g1)
                           stdout=logs["cockpit"], stderr=subprocess.STDOUT)
     try:
         start = time.time_ns()
-        assert wait_mode(dump, "teleop", 0, timeout=60), (tmp_path / "robot.log").read_text()
+        assert wait_mode(states_log, "teleop", 0, timeout=60), (tmp_path / "robot.log").read_text()
         time.sleep(5.0)  # phase 1: the wifi-good link, no cut
-        s = read_states(dump)
+        s = states_log.read()
         steady = [x for x in s if x["t_ns"] > start]
         assert steady[-1]["mode"] == "teleop"
         assert steady[-1]["counters"]["watchdog_trips"] == 0, "watchdog tripped on wifi-good"
@@ -87,15 +99,25 @@ def test_wifi_good_no_trip_then_cuts_hold_within_150_ms(make_link, tmp_path, g1)
         for trial in range(TRIALS):
             t_cut = time.time_ns()
             link.cut(True)
-            held = wait_mode(dump, "hold", t_cut, timeout=2.0)
+            held = wait_mode(states_log, "hold", t_cut, timeout=2.0)
             assert held is not None, f"trial {trial}: no hold after the cut"
             # From the last valid command the robot accepted to the state saying hold.
             hold_ms.append((held["t_ns"] - held["cmd"]["t_recv_ns"]) / 1e6)
             time.sleep(0.1)
             link.cut(False)
             t_heal = time.time_ns()
-            assert wait_mode(dump, "teleop", t_heal, timeout=5.0), f"trial {trial}: no re-engage"
-        states = read_states(dump)
+            assert wait_mode(states_log, "teleop", t_heal, timeout=5.0), f"trial {trial}: no re-engage"
+        hold_states = states_log.read()
+        # A gap longer than the lease silence (1 s): the lease lapses, the cockpit takes it back
+        # when the link returns, and the robot engages again through the gate.
+        link.cut(True)
+        time.sleep(1.6)
+        link.cut(False)
+        t_heal = time.time_ns()
+        back = wait_mode(states_log, "teleop", t_heal, timeout=8.0)
+        assert back is not None, (tmp_path / "cockpit.log").read_text()[-2000:]
+        assert back["counters"]["lease"]["lapsed"] >= 1
+        states = hold_states
     finally:
         for p in (cockpit, rec, robot):
             p.terminate()
