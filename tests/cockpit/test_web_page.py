@@ -57,6 +57,17 @@ def web_cockpit(tmp_path, port, script_text, name):
     return c, web_port
 
 
+def open_page(browser, web_port):
+    page = browser.new_page()
+    for _ in range(50):  # the cockpit takes a moment to start serving
+        try:
+            page.goto(f"http://127.0.0.1:{web_port}/")
+            return page
+        except sync_api.Error:
+            time.sleep(0.2)
+    raise AssertionError(f"the operator page on port {web_port} never answered")
+
+
 def element_image(page, selector):
     png = page.locator(selector).screenshot()
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
@@ -66,13 +77,7 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
     port, _ = stack
     c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n8\n", "short")
     try:
-        page = browser.new_page()
-        for _ in range(50):  # the cockpit takes a moment to serve
-            try:
-                page.goto(f"http://127.0.0.1:{web_port}/")
-                break
-            except sync_api.Error:
-                time.sleep(0.2)
+        page = open_page(browser, web_port)
         sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
         sync_api.expect(page.locator("#video")).to_be_visible(timeout=10000)
         first = element_image(page, "#video")
@@ -92,13 +97,7 @@ def test_estop_button_puts_the_robot_in_damping(stack, browser, tmp_path):
     port, rec = stack
     c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n120\n", "long")
     try:
-        page = browser.new_page()
-        for _ in range(50):
-            try:
-                page.goto(f"http://127.0.0.1:{web_port}/")
-                break
-            except sync_api.Error:
-                time.sleep(0.2)
+        page = open_page(browser, web_port)
         sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
         page.click("#estop")
         sync_api.expect(page.locator("#mode")).to_have_text("damping", timeout=5000)
@@ -116,13 +115,7 @@ def test_no_video_is_shown_as_such(tmp_path, port, browser):
         rec.wait_ready(r)
         c, web_port = web_cockpit(tmp_path, port, "0 vx=0\n60\n", "novideo")
         try:
-            page = browser.new_page()
-            for _ in range(50):
-                try:
-                    page.goto(f"http://127.0.0.1:{web_port}/")
-                    break
-                except sync_api.Error:
-                    time.sleep(0.2)
+            page = open_page(browser, web_port)
             sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
             sync_api.expect(page.locator("#novideo")).to_be_visible()
             sync_api.expect(page.locator("#novideo")).to_contain_text("No video")

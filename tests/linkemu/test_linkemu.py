@@ -125,12 +125,12 @@ def test_cleanup_after_error_and_stale_namespaces_removed() -> None:
     prefix = unique_prefix()
     stale = f"{prefix}_robot"
     netns.add(stale)  # as a crashed earlier run would have left it
-    with pytest.raises(ZeroDivisionError):
+    with pytest.raises(RuntimeError, match="a test failing inside the link"):
         with LinkEmulator("clean", prefix=prefix) as link:
             assert link.stale_removed == [stale]
             probes.echo_server(link)
             assert len(probes.ping(link, 5, 0.01)["replies"]) == 5
-            1 / 0
+            raise RuntimeError("a test failing inside the link")
     mine = [ns for ns in netns.names() if ns.startswith(f"{prefix}_")]
     assert mine == [], f"left behind: {mine}"
     assert not RunDir.for_prefix(prefix).path.exists()

@@ -78,7 +78,7 @@ def test_cut_drops_in_flight_and_new_packets_then_heals() -> None:
 
 def test_removing_cap_releases_queue() -> None:
     lane = Lane(LinkProfile(rate_mbit=0.1, burst_kb=1.5), random.Random(1))
-    for k in range(10):
+    for _ in range(10):
         lane.offer(bytes(1000), 0.0)
     assert len(lane.pop_due(0.0)) == 1
     lane.set_profile(LinkProfile(), 0.0)
