@@ -20,7 +20,6 @@ class RobotServiceConfig:
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1
-    headless: bool = True
     rt_priority: int = 10  # SCHED_FIFO for communication threads; 0 = off (homie_common.realtime)
 
     def __post_init__(self) -> None:

@@ -45,7 +45,6 @@ class RobotBackend(Protocol):
 @dataclass
 class BackendOptions:
     harness: bool = True  # sim only
-    headless: bool = True  # sim only
     interface: str | None = None  # real robot: the network interface on the G1's network
 
 
