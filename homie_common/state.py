@@ -29,12 +29,21 @@ def unpack_array(b: bytes | None) -> np.ndarray:
 
 @dataclass
 class CommandEcho:
-    """The last accepted packet's identity and times: what a latency probe reads."""
+    """The last accepted packet's identity and per-stage times: what a latency probe reads.
+
+    t_send_ns is the sender's clock; the others are the robot's: received, validated,
+    applied to the PD targets (0 until the control loop has applied it).
+    """
 
     seq: int = 0
     source_id: int = 0
     t_send_ns: int = 0
     t_recv_ns: int = 0
+    t_validated_ns: int = 0
+    t_applied_ns: int = 0
+
+
+_ECHO_FIELDS = set(CommandEcho.__dataclass_fields__)
 
 
 @dataclass
@@ -118,7 +127,7 @@ class RobotState:
             imu_gyro=unpack_array(imu.get("gyro")),
             base_height=m.get("base_height", 0.0),
             base_vel=unpack_array(m["base_vel"]) if "base_vel" in m else None,
-            cmd=None if cmd is None else CommandEcho(**cmd),
+            cmd=None if cmd is None else CommandEcho(**{k: v for k, v in cmd.items() if k in _ECHO_FIELDS}),
             lease_holder=lease.get("holder"),
             lease_epoch=lease.get("epoch", 0),
             lease_name=lease.get("name", ""),

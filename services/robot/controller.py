@@ -7,6 +7,8 @@ the mode, send them, step.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from homie_common.packet import Flag
@@ -92,6 +94,8 @@ class Controller:
         if mode == "damping":
             kp = self._zero_kp
         self.backend.set_targets(targets, kp, kd)
+        if latest is not None and latest.t_applied_ns == 0 and mode in ("teleop", "auto", "engaging"):
+            latest.t_applied_ns = time.time_ns()
         self.backend.step(self.dt)
         self.reading = self.backend.read()
         return latest, counters

@@ -40,6 +40,9 @@ class AcceptedCommand:
     arms: np.ndarray
     hands: np.ndarray  # rad
     waist_yaw: float
+    # Per-stage wall-clock times on the robot, for latency probes (received is t_recv_ns).
+    t_validated_ns: int = 0
+    t_applied_ns: int = 0  # set by the control loop when the targets reach the PD
 
 
 @dataclass
@@ -109,7 +112,7 @@ class CommandIntake:
         if clamped:
             self.counters.clamped += 1
         hands = self.profile.hands_from_wire(p.hands)  # in range by construction of the u16 encoding
-        return AcceptedCommand(p, t_recv_ns, time.monotonic_ns(), loco, arms, hands, waist)
+        return AcceptedCommand(p, t_recv_ns, time.monotonic_ns(), loco, arms, hands, waist, time.time_ns())
 
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:

@@ -162,7 +162,7 @@ class RobotService:
         echo = None
         if latest is not None:
             p = latest.packet
-            echo = CommandEcho(p.seq, p.source_id, p.t_send_ns, latest.t_recv_ns)
+            echo = CommandEcho(p.seq, p.source_id, p.t_send_ns, latest.t_recv_ns, latest.t_validated_ns, latest.t_applied_ns)
         stats = self._loop.stats
         state = RobotState(
             robot=self.cfg.robot,

@@ -1,0 +1,1 @@
+"""homie-probe: measures every hop of the command path, from outside the processes it measures."""

@@ -1,0 +1,100 @@
+"""`homie-probe latency|rates`: measure a running robot's command path from the outside."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from homie_common.keys import check_id
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_probe.latency import probe_latency
+from homie_probe.rates import probe_rates
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="homie-probe", description=__doc__)
+    p.add_argument("what", choices=("latency", "rates"))
+    p.add_argument("--robot", default="g1a")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds to listen (default 10)")
+    p.add_argument("--json", type=Path, help="write the figures as JSON")
+    p.add_argument("--plot", type=Path, help="latency: histogram of one-way latency (PNG)")
+    add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        check_id("robot", args.robot)
+        zopts = ZenohOptions.from_args(args)
+        if not zopts.connect and zopts.config_file is None:
+            zopts.connect = [DEFAULT_ENDPOINT]
+        shutdown = ShutdownSignal().install()
+        session = open_session(zopts)
+    except (SessionError, ValueError) as exc:
+        print(f"homie-probe: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        if args.what == "latency":
+            probe = probe_latency(session, args.robot, args.duration, shutdown.event)
+            result = probe.report()
+            print_latency(result)
+            if args.plot:
+                plot_latency(probe, result, args.plot)
+        else:
+            result = probe_rates(session, args.robot, args.duration, shutdown.event).report(args.duration)
+            print(json.dumps(result, indent=2))
+    finally:
+        session.close()
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result, indent=2))
+    return 0 if "error" not in result else 1
+
+
+def print_latency(r: dict) -> None:
+    if "error" in r:
+        print(f"homie-probe: {r['error']}", file=sys.stderr)
+        return
+    def line(name: str, d: dict) -> None:
+        if d:
+            print(f"{name:34s} p50 {d['p50']:9.1f}  p95 {d['p95']:9.1f}  p99 {d['p99']:9.1f}  max {d['max']:9.1f} µs  (n {d['n']})")
+    print(f"clock offset robot - here: {r['clock_offset_us']['median']:.1f} µs (IQR {r['clock_offset_us']['iqr']:.1f})")
+    line("one way (offset corrected)", r["one_way_us"])
+    line("round trip", r["rtt_us"])
+    line("received -> validated", r["received_to_validated_us"])
+    line("validated -> applied to PD", r["validated_to_applied_us"])
+    line("robot t_recv - t_send, all packets", r["robot_side_all_packets_us"])
+    if r.get("delivery") is not None:
+        print(f"delivery (accepted / sent, from seq): {100 * r['delivery']:.2f} %")
+
+
+def plot_latency(probe, r: dict, path: Path) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import numpy as np
+    except ImportError:
+        print("matplotlib not installed: no plot", file=sys.stderr)
+        return
+    s = probe.samples
+    one_way = [(x.t_recv - x.t_send) / 1e3 - r["clock_offset_us"]["median"] for x in s]
+    applied = [(x.t_applied - x.t_send) / 1e3 - r["clock_offset_us"]["median"] for x in s if x.t_applied]
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    bins = np.logspace(1, 5, 80)
+    ax[0].hist(one_way, bins=bins, histtype="step", label="sent -> received")
+    ax[0].hist(applied, bins=bins, histtype="step", label="sent -> applied to PD")
+    ax[0].set_xscale("log"), ax[0].set_xlabel("µs"), ax[0].legend(fontsize=8)
+    ax[1].plot([(x.t_arrive - s[0].t_arrive) / 1e9 for x in s], one_way, ".", ms=2)
+    ax[1].set_xlabel("s"), ax[1].set_ylabel("one way (µs)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""homie-probe's figures agree with an independent measurement of the same packets."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from homie_common.keys import RobotKeys
+from homie_common.packet import CommandPacket, decode
+from homie_probe.latency import probe_latency
+from tests.e2e.procs import StateRecorder, cockpit, console_script, robot
+
+pytestmark = pytest.mark.e2e
+
+
+def test_probe_one_way_matches_independent_receiver(tmp_path, port):
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(r)
+        (tmp_path / "s.txt").write_text("0 left_arm=0,0,0,0,0,0,0\n30\n")
+        c = cockpit(port, tmp_path / "c.log", "--input", "script", str(tmp_path / "s.txt"), "--rate", "1000")
+        assert rec.wait_for(lambda s: s.mode == "teleop", timeout=20), c.output()
+        # Independent: our own subscriber on the command key stamps each packet's arrival.
+        arrivals: dict[int, int] = {}
+        lock = threading.Lock()
+
+        def on_cmd(sample):
+            t = time.time_ns()
+            p = decode(sample.payload.to_bytes())
+            if isinstance(p, CommandPacket):
+                with lock:
+                    arrivals[p.seq] = t - p.t_send_ns
+
+        sub = rec.session.declare_subscriber(RobotKeys("g1a").cmd, on_cmd)
+        probe = probe_latency(rec.session, "g1a", 4.0, threading.Event())
+        sub.undeclare()
+        report = probe.report()
+        assert report["echoes"] > 150 and report["delivery"] > 0.99
+        # Same packets, two receivers on one machine: the robot's and ours.
+        robot_side = {x.seq: x.t_recv - x.t_send for x in probe.samples}
+        common = sorted(set(robot_side) & set(arrivals))
+        assert len(common) > 150
+        ours = np.median([arrivals[s] for s in common]) / 1e3
+        theirs = np.median([robot_side[s] for s in common]) / 1e3
+        assert abs(ours - theirs) < 500, (ours, theirs)  # µs
+        assert abs(report["clock_offset_us"]["median"]) < 1000  # one machine: the clocks agree
+        assert report["one_way_us"]["p50"] < 2000
+        c.terminate_and_time()
+    finally:
+        rec.close()
+        r.stop()
+
+
+def test_probe_cli_writes_json(tmp_path, port):
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(r)
+        (tmp_path / "s.txt").write_text("0 vx=0\n30\n")
+        c = cockpit(port, tmp_path / "c.log", "--input", "script", str(tmp_path / "s.txt"))
+        assert rec.wait_for(lambda s: s.mode == "teleop", timeout=20), c.output()
+        out = tmp_path / "rates.json"
+        res = subprocess.run([console_script("homie-probe"), "rates", "--connect", f"tcp/127.0.0.1:{port}",
+                              "--duration", "2", "--json", str(out)], capture_output=True, text=True, timeout=30)
+        assert res.returncode == 0, res.stderr
+        rates = json.loads(out.read_text())
+        (cmd,) = rates["cmd"].values()
+        assert 200 < cmd["rate_hz"] < 300 and cmd["loss"] < 0.01
+        assert 40 < rates["state"]["rate_hz"] < 60
+        c.terminate_and_time()
+    finally:
+        rec.close()
+        r.stop()
