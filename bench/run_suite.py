@@ -90,6 +90,18 @@ def local_spawn(logdir: Path):
     return spawn
 
 
+def loopback_video(seconds: float, work: Path) -> dict:
+    endpoint = f"tcp/127.0.0.1:{PORT + 101}"
+    cfg = work / "watch.json5"
+    cfg.write_text(f'{{ mode: "peer", connect: {{ endpoints: ["{endpoint}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}')
+    robot_side = [("robot", [str(BIN / "homie-video"), "--source", "pattern", "--connect", endpoint])]
+    watch = [("cockpit", [sys.executable, str(HERE / "suite" / "watch_video.py"), str(cfg), str(seconds + 4),
+                          str(work / "video.json")])]
+    result = run_commands(seconds, work, local_spawn(work), endpoint, None, None, robot_side, watch)
+    result["video"] = json.loads((work / "video.json").read_text())
+    return result
+
+
 def link_configs(link, work: Path) -> tuple[Path, Path]:
     addr = link.names.robot_addr
     out = []
@@ -131,14 +143,18 @@ def emulated(profile: str, seconds: float, work: Path, video: bool) -> dict:
 
 
 def table(results: dict, info: dict) -> str:
-    rows = ["| scenario | commands sent | delivered | p50 | p99 | p99.9 | max | watchdog trips |", "|---|---|---|---|---|---|---|---|"]
+    rows = ["| scenario | commands sent | delivered | p50 | p99 | p99.9 | max | watchdog trips | FPV fps | FPV glass to decoded p50 / p95 |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         if "skipped" in r:
             rows.append(f"| {name} | skipped: {r['skipped']} | | | | | | |")
             continue
         q = r["latency_ms"]
+        v = r.get("video") or {}
+        g = v.get("glass_to_decoded_ms") or {}
+        fpv = f"{v['fps']:.1f} | {g['p50']:.1f} / {g['p95']:.1f} ms" if g else "- | -"
         rows.append(f"| {name} | {r['sent']} | {100 * r['delivery']:.2f} % | {q['p50']:.2f} ms | {q['p99']:.2f} ms | "
-                    f"{q['p99.9']:.2f} ms | {q['max']:.2f} ms | {r['watchdog_trips']} |")
+                    f"{q['p99.9']:.2f} ms | {q['max']:.2f} ms | {r['watchdog_trips']} | {fpv} |")
     return f"Machine: {describe(info)}\n\n" + "\n".join(rows) + "\n"
 
 
@@ -170,7 +186,9 @@ def main() -> None:
     a.out.mkdir(parents=True, exist_ok=True)
     scenarios = {
         "loopback": lambda w: run_commands(a.seconds, w, local_spawn(w), f"tcp/127.0.0.1:{PORT + 100}", None, None),
+        "loopback + video": lambda w: loopback_video(a.seconds, w),
         "wifi-good": lambda w: emulated("wifi-good", a.seconds, w, video=False),
+        "wifi-good + video": lambda w: emulated("wifi-good", a.seconds, w, video=True),
         "wifi-bad + video": lambda w: emulated("wifi-bad", a.seconds, w, video=True),
     }
     results = {}

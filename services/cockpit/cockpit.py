@@ -68,6 +68,7 @@ class Cockpit:
         self.sent = 0
         self._estop = False
         self._lock = threading.Lock()
+        self.input_ended = False
         self._reacquiring = threading.Lock()
         self._next_reacquire = 0.0
 
@@ -118,7 +119,7 @@ class Cockpit:
             while loop.wait():
                 frame = self.device.read(time.monotonic() - t0)
                 if frame is None:
-                    ended_by = "input"
+                    ended_by, self.input_ended = "input", True
                     break
                 with self._lock:
                     if self._estop:
@@ -184,7 +185,7 @@ class Cockpit:
             "estop": self._estop,
             "rate_hz": round(self.meter.rate(), 1),
             "sent": self.sent,
-            "input": self.device.name,
+            "input": f"{self.device.name} ({'ended' if self.input_ended else 'running'})",
             "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
             "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
         }

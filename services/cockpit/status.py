@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 import time
 
 import zenoh
@@ -12,21 +13,26 @@ from homie_common.state import RobotState
 
 
 class StateWatch:
-    """Latest robot state only (RingChannel(1)): a slow display never builds a backlog."""
+    """Latest robot state only (RingChannel(1)): a slow display never builds a backlog.
+
+    Polled by the sender loop and by the web page, from their own threads.
+    """
 
     def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
         self._sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
         self.latest: RobotState | None = None
         self.bad = 0
+        self._lock = threading.Lock()
 
     def poll(self) -> RobotState | None:
-        sample = self._sub.try_recv()
-        if sample is not None:
-            try:
-                self.latest = RobotState.from_bytes(sample.payload.to_bytes())
-            except (ValueError, KeyError, TypeError):
-                self.bad += 1
-        return self.latest
+        with self._lock:
+            sample = self._sub.try_recv()
+            if sample is not None:
+                try:
+                    self.latest = RobotState.from_bytes(sample.payload.to_bytes())
+                except (ValueError, KeyError, TypeError):
+                    self.bad += 1
+            return self.latest
 
 
 def format_status(rate_hz: float, sent: int, state: RobotState | None, source_id: int | None = None) -> str:

@@ -42,7 +42,7 @@ def parse_host_port(text: str) -> tuple[str, int]:
 
 
 def robot_status(cockpit: Cockpit) -> dict | None:
-    s = cockpit.watch.latest
+    s = cockpit.watch.poll()  # the sender loop may have ended (input done); the page still follows the robot
     if s is None:
         return None
     lat = s.latency or {}

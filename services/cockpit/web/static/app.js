@@ -31,7 +31,7 @@ function showStatus(s) {
   $("command").textContent = c.loco ? `vx ${fmt(c.loco[0])} m/s, yaw ${fmt(c.loco[2])} rad/s, h ${fmt(c.loco[3])} m` : "-";
   $("arms").textContent = c.arms ? c.arms.map((x) => x.toFixed(2)).join(" ") : "-";
   $("rate").textContent = `${fmt(c.rate_hz, 1)} Hz (${c.sent} sent)`;
-  $("devices").textContent = `${c.input}: ${c.rate_hz > 0 ? "sending" : "idle"}`;
+  $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}`;
   $("videostat").textContent = v.available ?
     `${fmt(v.fps, 1)} fps, capture→decoded ${fmt(v.glass_to_decoded_ms, 1)} ms, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
     (v.reason || "no video");
