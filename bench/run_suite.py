@@ -52,18 +52,19 @@ def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_c
     out = work / "collected.json"
     collector = spawn("robot", [sys.executable, str(HERE / "suite" / "collect_state.py"), robot_endpoint, "g1a",
                                 str(seconds + 4), str(out)])  # beside the robot: no link in between
-    procs += [spawn(side, argv) for side, argv in extra_cockpit_side]
+    watchers = [spawn(side, argv) for side, argv in extra_cockpit_side]  # they end by themselves
     stats = work / "stats.json"
     cockpit = spawn("cockpit", [str(BIN / "homie-cockpit"), *zc, "--input", "script", str(script(seconds, work / "s.txt")),
                                 "--rate", "1000", "--lease-wait", "30", "--stats-json", str(stats)])
     try:
         cockpit.wait(timeout=seconds + 60)
-        collector.wait(timeout=30)
+        for p in [collector, *watchers]:
+            p.wait(timeout=30)
     finally:
-        for p in [cockpit, collector, *procs]:
+        for p in [cockpit, collector, *watchers, *procs]:
             if p.poll() is None:
                 p.terminate()
-        for p in [cockpit, collector, *procs]:
+        for p in [cockpit, collector, *watchers, *procs]:
             try:
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
