@@ -29,13 +29,22 @@ class ZenohOptions:
     scouting: bool = False
 
     @classmethod
-    def from_args(cls, args: argparse.Namespace) -> "ZenohOptions":
-        return cls(
+    def from_args(
+        cls, args: argparse.Namespace, *, default_connect: str | None = None, default_listen: str | None = None
+    ) -> "ZenohOptions":
+        """The flags; without flags or a config file, the program's default endpoint."""
+        opts = cls(
             connect=list(args.connect or []),
             listen=list(args.listen or []),
             config_file=args.zenoh_config,
             scouting=args.scout,
         )
+        if opts.config_file is None:
+            if not opts.connect and default_connect:
+                opts.connect = [default_connect]
+            if not opts.listen and default_listen:
+                opts.listen = [default_listen]
+        return opts
 
 
 def add_zenoh_args(parser: argparse.ArgumentParser, *, role_default: str) -> None:

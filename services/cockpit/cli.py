@@ -85,9 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         profile = load_profile(cfg.profile)
         device = make_input(name, rest[0] if rest else None, profile)
-        zopts = ZenohOptions.from_args(args)
-        if not zopts.connect and zopts.config_file is None:
-            zopts.connect = [DEFAULT_ENDPOINT]
+        zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
     except (InputError, SessionError, ValueError) as exc:

@@ -43,9 +43,7 @@ def main(argv: list[str]) -> int:
             raise ValueError(f"lease {args.op} needs --source-id (the holder's id)")
         if args.op == "transfer" and args.to is None:
             raise ValueError("lease transfer needs --to ID")
-        zopts = ZenohOptions.from_args(args)
-        if not zopts.connect and zopts.config_file is None:
-            zopts.connect = [DEFAULT_ENDPOINT]
+        zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
     except (SessionError, ValueError) as exc:

@@ -28,9 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_id("robot", args.robot)
-        zopts = ZenohOptions.from_args(args)
-        if not zopts.connect and zopts.config_file is None:
-            zopts.connect = [DEFAULT_ENDPOINT]
+        zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
     except (SessionError, ValueError) as exc:

@@ -95,9 +95,7 @@ def main(argv: list[str] | None = None) -> int:
 
             locomotion = LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
         backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))
-        zopts = ZenohOptions.from_args(args)
-        if not zopts.listen and zopts.config_file is None:
-            zopts.listen = [DEFAULT_ENDPOINT]
+        zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
     except (AssetError, SessionError, ValueError, RuntimeError) as exc:

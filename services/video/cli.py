@@ -54,9 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         name, _ = split_spec(cfg.source)
         if name not in SOURCES:
             raise SourceError(f"unknown source {name!r} (available: {', '.join(SOURCES)})")
-        zopts = ZenohOptions.from_args(args)
-        if not zopts.connect and zopts.config_file is None:
-            zopts.connect = [DEFAULT_ENDPOINT]
+        zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
     except (SourceError, ValueError) as exc:
         print(f"homie-video: error: {exc}", file=sys.stderr)
