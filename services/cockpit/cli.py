@@ -59,6 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         from homie_cockpit.lease_cli import main as lease_main
 
         return lease_main(argv[1:])
+    if argv[:1] and argv[0] in DEVICE_COMMANDS:
+        return _device_command(argv)
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
@@ -121,6 +123,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.stats_json:
         args.stats_json.write_text(json.dumps(stats.to_dict(), indent=2))
     return 0
+
+
+DEVICE_COMMANDS = ("emulate", "setup", "calibrate", "read")
+DEVICES = ("exo",)  # gloves and pedals: not yet
+
+
+def _device_command(argv: list[str]) -> int:
+    """`homie-cockpit emulate|setup|calibrate|read exo ...`."""
+    command, device = argv[0], argv[1] if len(argv) > 1 else None
+    if device not in DEVICES:
+        print(f"homie-cockpit {command}: choose a device: {', '.join(DEVICES)} (gloves and pedals are not built yet)",
+              file=sys.stderr)
+        return 2
+    from homie_cockpit.devices.dynamixel.cli import COMMANDS
+
+    return COMMANDS[command](argv[2:])
 
 
 def _start_web(args, cockpit, session):

@@ -54,9 +54,16 @@ def _keyboard(arg: str | None, profile: RobotProfile) -> InputDevice:
     return KeyboardInput(profile)
 
 
+def _exo(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.devices.dynamixel.input import make_exo_input
+
+    return make_exo_input(arg, profile)
+
+
 INPUTS: dict[str, Callable[[str | None, RobotProfile], InputDevice]] = {
     "script": _script,
     "keyboard": _keyboard,
+    "exo": _exo,  # exoskeleton arms: `--input exo PORT[,PORT2]`
 }
 
 

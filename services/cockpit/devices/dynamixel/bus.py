@@ -59,6 +59,7 @@ class BusConfig:
 class BusSample:
     counts: tuple[int, ...]  # signed Present Position, one per ID in config order
     t: float  # time.monotonic() when the read completed
+    t_request: float = 0.0  # when its instruction went out: the servos sampled between the two
 
 
 class BusReader:
@@ -75,6 +76,7 @@ class BusReader:
         self.scan_bauds = scan_bauds
         self.method_in_use: Literal["fast", "sync"] | None = None
         self.firmware: dict[int, int] = {}
+        self.return_delay_us: dict[int, int] = {}
         self.reads = 0
         self.failures = 0
         self.first_result = threading.Event()  # set at the first sample or the first error
@@ -129,6 +131,7 @@ class BusReader:
                     self._fail(e)
                     self._stop.wait(self.reopen_every_s)
                     continue
+            t_request = time.monotonic()
             try:
                 counts = self._read_once()
                 if counts is None:
@@ -140,7 +143,7 @@ class BusReader:
             now = time.monotonic()
             self._consecutive_failures = 0
             with self._lock:
-                self._sample = BusSample(counts, now)
+                self._sample = BusSample(counts, now, t_request)
                 self._error = None
                 self._times.append(now)
                 self.reads += 1
@@ -174,7 +177,7 @@ class BusReader:
 
     def _fail(self, e: ExoError) -> None:
         with self._lock:
-            if str(e) != str(self._error):
+            if str(e) != str(self._error) and self._sample is not None:  # before that, start() raises it
                 log.warning("%s", e)
             self._error = e
         self.first_result.set()
@@ -199,19 +202,37 @@ class BusReader:
         except OSError as e:
             raise BusLost(f"bus {self.cfg.port} cannot be opened ({e})") from None
 
+    def _ping(self, port: WaitingPort, dxl_id: int, tries: int = 2) -> tuple[int, int]:
+        """(model, result); a servo gets a second chance, as one ping can be lost to noise or load."""
+        for _ in range(tries):
+            model, res, _ = self._ph.ping(port, dxl_id)
+            if res == COMM_SUCCESS:
+                break
+        return model, res
+
     def _ping_all(self, port: WaitingPort) -> tuple[dict[int, int], list[int]]:
         """({id: firmware} of servos that answered, IDs that did not)."""
         found, missing = {}, []
         for i in self.cfg.ids:
-            model, res, _ = self._ph.ping(port, i)
+            model, res = self._ping(port, i)
             if res != COMM_SUCCESS:
                 missing.append(i)
                 continue
             if model != ct.MODEL_XL330_M288:
                 log.warning("bus %s: servo %d is model %d, not an XL330-M288 (%d)", self.cfg.port, i, model, ct.MODEL_XL330_M288)
-            fw, res, _ = self._ph.read1ByteTxRx(port, i, ct.ADDR_FIRMWARE_VERSION)
-            found[i] = fw if res == COMM_SUCCESS else 0
+            found[i], self.return_delay_us[i] = self._identity(port, i)
         return found, missing
+
+    def _identity(self, port: WaitingPort, dxl_id: int, tries: int = 2) -> tuple[int, int]:
+        """(firmware version, Return Delay Time in µs) from addr 6..9 in one read.
+
+        Firmware 0 (unreadable) keeps the bus on plain Sync Read.
+        """
+        for _ in range(tries):
+            data, res, err = self._ph.readTxRx(port, dxl_id, ct.ADDR_FIRMWARE_VERSION, 4)
+            if res == COMM_SUCCESS and not err and len(data) == 4:
+                return data[0], 2 * data[ct.ADDR_RETURN_DELAY_TIME - ct.ADDR_FIRMWARE_VERSION]
+        return 0, 0
 
     def _connect(self) -> None:
         if not os.path.exists(self.cfg.port):
@@ -229,6 +250,12 @@ class BusReader:
             close_port(port)
             raise ServoSilent(self.cfg.port, missing, self.cfg.baud)
         self.firmware = found
+        slow = sorted(i for i, us in self.return_delay_us.items() if us)
+        if slow:
+            log.warning("bus %s: servos %s have a Return Delay Time (%d µs on servo %d); run setup to set 0 for full rate",
+                        self.cfg.port, slow, self.return_delay_us[slow[0]], slow[0])
+        # The SDK's timeout leaves the servos' delays out; with a 1 ms latency timer they would not fit.
+        port.extra_timeout_ms = sum(self.return_delay_us.values()) / 1000.0
         self._port = port
         self._choose_method()
 

@@ -19,10 +19,10 @@ import math
 import os
 import re
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -187,7 +187,7 @@ def capture(arms: ExoArms, samples: int = 25, timeout_s: float = 3.0, max_spread
     deadline = last_t + timeout_s
     while len(rows) < samples:
         r = arms.wait_valid(max(0.05, deadline - time.monotonic()))
-        if r.t > last_t:
+        if r.t_request > last_t:
             rows.append(r.counts.copy())
             last_t = r.t
         else:
@@ -224,7 +224,7 @@ def calibrate_exo(arms: ExoArms, wait: Callable[[str], None], poses: Sequence[Ca
         serial=serial,
         joints=tuple(joints),
         start_pose=tuple(poses[0].q),
-        created=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        created=datetime.now(UTC).isoformat(timespec="seconds"),
         captured=tuple((pose.name, tuple(pose.q), tuple(int(x) for x in c)) for pose, c in zip(poses, counts)),
     )
     return cal, save(cal, Path(path) if path else calibration_path(serial, directory))

@@ -11,7 +11,7 @@ import random
 import signal
 import sys
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -84,7 +84,7 @@ def _add_bus_args(p: argparse.ArgumentParser) -> None:
 
 
 def _exo_config(a: argparse.Namespace) -> ExoConfig:
-    kw = dict(baud=a.baud, latency_timer_ms=a.latency_ms, method=a.method, serial=a.serial)
+    kw = {"baud": a.baud, "latency_timer_ms": a.latency_ms, "method": a.method, "serial": a.serial}
     if len(a.port) == 1:
         return ExoConfig.one_bus(a.port[0], **kw)
     if len(a.port) == 2:

@@ -29,8 +29,8 @@ import termios
 import threading
 import time
 import tty
-from dataclasses import dataclass, field, replace
-from typing import Sequence
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 from homie_cockpit.devices.dynamixel import control_table as ct
 from homie_cockpit.devices.dynamixel import protocol as p
@@ -124,13 +124,14 @@ class ServoChainEmulator:
         self.servos = [EmulatedServo(c, i) for i, c in enumerate(self.config.servos)]
         self.motion: Motion = motion or fixed_counts([2048] * len(self.servos))
         self.t0 = time.monotonic()
-        self.instructions = 0  # packets answered or acted on, for tests and the CLI
+        self.instructions = 0  # packets seen on the bus, for tests and demos
         self._master = self._slave = -1
         self._path = ""
         self._wake_r, self._wake_w = os.pipe()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._lock = threading.Lock()  # guards servos/motion against changes from other threads
+        self._sampled: tuple[Sequence[int], int] | None = None
 
     # ---- the pty -------------------------------------------------------------------
     @property
@@ -262,6 +263,7 @@ class ServoChainEmulator:
     def handle(self, pkt: p.Packet) -> list[Segment]:
         """The reply segments (one per answering servo, in bus order) to one instruction."""
         with self._lock:
+            self._sampled = None  # every servo samples the motion once, when the instruction arrives
             baud = self.line_baud()
             live = [s for s in self.servos if not s.silent and (not self.config.check_baud or s.baud == baud)]
             if pkt.dxl_id == p.BROADCAST_ID:
@@ -271,19 +273,22 @@ class ServoChainEmulator:
             self.instructions += 1
             return out
 
-    def _refresh(self, servos: list[EmulatedServo]) -> None:
-        """Put the motion's current counts into Present Position and tick the clock."""
-        t = time.monotonic() - self.t0
-        counts = self.motion(t)
-        tick = int(t * 1000) % 32768
-        for s in servos:
-            s.table.set("present_position", int(counts[s.index]))
-            s.table.set("realtime_tick", tick)
+    def _refresh(self, s: EmulatedServo) -> None:
+        """Put the motion's counts into Present Position and tick the clock.
+
+        The motion is evaluated once per instruction: all servos hear it at the same moment.
+        """
+        if self._sampled is None:
+            t = time.monotonic() - self.t0
+            self._sampled = (self.motion(t), int(t * 1000) % 32768)
+        counts, tick = self._sampled
+        s.table.set("present_position", int(counts[s.index]))
+        s.table.set("realtime_tick", tick)
 
     def _read(self, s: EmulatedServo, addr: int, length: int) -> tuple[int, bytes]:
         """(error, data); on an error the data is zeros, so the SDK's readNByte never indexes short."""
         if addr < ct.ADDR_PRESENT_POSITION + 4 and addr + length > ct.ADDR_REALTIME_TICK:
-            self._refresh([s])
+            self._refresh(s)
         err, data = s.table.read(addr, length)
         return (err, data) if not err else (err, bytes(max(0, min(length, p.MAX_LENGTH - 16))))
 
@@ -424,6 +429,3 @@ def _serve_child(config: EmulatorConfig, motion: Motion | None, conn) -> None:
     finally:
         emu.close()
 
-
-def with_wire(config: EmulatorConfig, latency_timer_ms: float = 1.0) -> EmulatorConfig:
-    return replace(config, wire=WireConfig(latency_timer_ms=latency_timer_ms))

@@ -20,9 +20,11 @@ class ServoSilent(ExoError):
 
     def __init__(self, port: str, ids: list[int], baud: int) -> None:
         self.port, self.ids, self.baud = port, list(ids), baud
-        which = f"servo ID {ids[0]}" if len(ids) == 1 else f"servos IDs {', '.join(map(str, ids))}"
-        verb = "does" if len(ids) == 1 else "do"
-        super().__init__(f"{which} on bus {port} {verb} not answer at {baud} baud (check its cable and ID)")
+        if len(ids) == 1:
+            msg = f"servo ID {ids[0]} on bus {port} does not answer at {baud} baud (check its cable and ID)"
+        else:
+            msg = f"servos {', '.join(map(str, ids))} on bus {port} do not answer at {baud} baud (check their cables and IDs)"
+        super().__init__(msg)
 
 
 class CalibrationError(ExoError):

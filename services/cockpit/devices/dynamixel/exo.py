@@ -10,8 +10,8 @@ treat the arms as absent.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -58,7 +58,8 @@ class ExoReading:
     q: np.ndarray  # 14 rad, G1 arm order (left shoulder pitch ... right wrist yaw)
     counts: np.ndarray  # the raw signed Present Positions behind q, same order
     valid: bool
-    t: float  # time.monotonic() of the oldest bus sample in it
+    t: float  # time.monotonic() when the oldest bus read in it completed
+    t_request: float  # when the earliest of those reads was requested (nothing in it is older)
     rates_hz: tuple[float, ...]  # full reads per second, per bus
     errors: tuple[str | None, ...] = field(default=())  # per bus; None when healthy
 
@@ -114,7 +115,7 @@ class ExoArms:
     def read(self) -> ExoReading | None:
         """The latest angles; None until every bus has been read once."""
         counts = np.zeros(N_JOINTS, dtype=np.int64)
-        oldest = float("inf")
+        oldest = requested = float("inf")
         errors: list[str | None] = []
         for r in self.readers:
             sample, err = r.latest()
@@ -122,12 +123,13 @@ class ExoArms:
                 return None
             counts[list(r.cfg.joints)] = sample.counts
             oldest = min(oldest, sample.t)
+            requested = min(requested, sample.t_request)
             errors.append(str(err) if err is not None else None)
         if not self.readers:
             return None
         fresh = time.monotonic() - oldest <= self.config.stale_after_s
         return ExoReading(
-            q=self.angles.angles(counts), counts=counts, valid=fresh and not any(errors), t=oldest,
+            q=self.angles.angles(counts), counts=counts, valid=fresh and not any(errors), t=oldest, t_request=requested,
             rates_hz=tuple(r.rate_hz() for r in self.readers), errors=tuple(errors),
         )
 

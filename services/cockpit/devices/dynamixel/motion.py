@@ -10,8 +10,8 @@ sign s would report.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 COUNTS_PER_TURN = 4096
 RAD_PER_COUNT = 2.0 * math.pi / COUNTS_PER_TURN
@@ -21,7 +21,7 @@ JointMotion = Callable[[float], Sequence[float]]
 
 
 def rad_to_counts(p: float) -> int:
-    return int(round(p / RAD_PER_COUNT))
+    return round(p / RAD_PER_COUNT)
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ number that keys the calibration file.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 from pathlib import Path
@@ -33,11 +34,11 @@ class WaitingPort(PortHandler):
         self.latency_timer_ms = latency_timer_ms
         self.extra_timeout_ms = extra_timeout_ms  # e.g. the servos' Return Delay Times, which the SDK ignores
 
-    def setPacketTimeout(self, packet_length: int) -> None:  # noqa: N802 (the SDK's name)
+    def setPacketTimeout(self, packet_length: int) -> None:
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0 + self.extra_timeout_ms
 
-    def readPort(self, length: int) -> bytes:  # noqa: N802
+    def readPort(self, length: int) -> bytes:
         data = self.ser.read(length)
         if data:
             return data
@@ -60,10 +61,8 @@ def open_port(path: str, baud: int, latency_timer_ms: float, extra_timeout_ms: f
 
 def close_port(port: WaitingPort | None) -> None:
     if port is not None and port.ser is not None:
-        try:
+        with contextlib.suppress(Exception):  # closing a vanished device may fail in many ways
             port.closePort()
-        except Exception:  # noqa: BLE001 - closing a vanished device may fail in many ways
-            pass
 
 
 def _tty_name(path: str) -> str:

@@ -10,8 +10,8 @@ reports it and says how to set it.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
 
 from dynamixel_sdk import COMM_SUCCESS, PacketHandler
 
@@ -49,7 +49,8 @@ def latency_note(path: str) -> str:
     lt = read_latency_timer(path)
     f = latency_timer_file(path)
     if lt is None:
-        return f"{path} has no FTDI latency timer ({f} does not exist: a pty or a CDC-ACM adapter); nothing to set."
+        return (f"{path} has no FTDI latency timer to set (no {f.parent.parent}/{f.parent.name}: "
+                "a pty, or a CDC-ACM adapter that has none).")
     if lt <= 1:
         return f"USB latency timer of {path} is {lt} ms: good."
     return (
