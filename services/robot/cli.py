@@ -9,7 +9,7 @@ import sys
 from homie_common.keys import check_id
 from homie_common.profiles import load_profile
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
-from homie_robot.assets import AssetError
+from homie_common.assets import AssetError
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
 from homie_robot.supervisor import SafetyConfig

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from homie_common.profiles import RobotProfile
-from homie_robot.assets import model_path
+from homie_common.assets import model_path
 from homie_robot.backends import BackendReading
 
 

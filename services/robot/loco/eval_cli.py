@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from homie_common.profiles import load_profile
-from homie_robot.assets import AssetError
+from homie_common.assets import AssetError
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.loco.evaluate import EvalConfig, EpisodeResult, evaluation_episode
 from homie_robot.loco.runner import LocoRunner

@@ -29,7 +29,7 @@ import zenoh  # noqa: E402
 from homie_common.keys import RobotKeys  # noqa: E402
 from homie_common.profiles import RobotProfile, load_profile  # noqa: E402
 from homie_common.state import unpack_sim_state  # noqa: E402
-from homie_robot.assets import AssetError, model_path  # noqa: E402  (the model file's path, nothing else)
+from homie_common.assets import AssetError, model_path  # noqa: E402
 from homie_video.sources.base import Frame, SourceError  # noqa: E402
 
 log = logging.getLogger("homie.video")

@@ -1,4 +1,4 @@
-"""Finding the robot model, with an error that says how to install it."""
+"""Finding the robot model (the robot and the sim camera both load it), with an error that says how to install it."""
 
 from __future__ import annotations
 
