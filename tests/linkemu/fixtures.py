@@ -40,7 +40,7 @@ def unique_prefix() -> str:
 def make_link() -> Iterator[Callable[..., LinkEmulator]]:
     reason = unavailable_reason()
     if reason:
-        pytest.skip(reason)
+        pytest.skip(f"the Wi-Fi link emulator cannot run here: {reason}")  # e.g. not root, no /dev/net/tun
     links: list[LinkEmulator] = []
 
     def make(profile: str | LinkProfile = "clean", **kw: Any) -> LinkEmulator:
