@@ -189,23 +189,3 @@ class Cockpit:
             "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
             "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
         }
-
-
-def run_cockpit(
-    cfg: CockpitConfig,
-    profile: RobotProfile,
-    device: InputDevice,
-    session: zenoh.Session,
-    shutdown: ShutdownSignal,
-    status: StatusLine | None = None,
-) -> CockpitStats:
-    """Take the lease, then send until the input ends or a signal comes."""
-    cockpit = Cockpit(cfg, profile, device, session, shutdown, status)
-    try:
-        cockpit.take_control()
-        return cockpit.run()
-    finally:
-        cockpit.close()
-
-
-__all__ = ["Cockpit", "CockpitStats", "LeaseError", "run_cockpit"]

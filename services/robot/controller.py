@@ -72,7 +72,7 @@ class Controller:
 
         if sup.changed:
             self._on_enter(mode, now_ns, r)
-        if mode in ("teleop", "auto", "engaging") and latest is not None:
+        if sup.driving and latest is not None:
             self._follow(latest, now_ns)
         elif mode == "home":
             goal = pr.default_pose[self._upper]
@@ -94,7 +94,7 @@ class Controller:
         if mode == "damping":
             kp = self._zero_kp
         self.backend.set_targets(targets, kp, kd)
-        if latest is not None and latest.t_applied_ns == 0 and mode in ("teleop", "auto", "engaging"):
+        if latest is not None and latest.t_applied_ns == 0 and sup.driving:
             latest.t_applied_ns = time.time_ns()
         self.backend.step(self.dt)
         self.reading = self.backend.read()

@@ -31,7 +31,6 @@ from homie_common.packet import Flag
 from homie_robot.intake import AcceptedCommand
 
 DRIVING = ("teleop", "auto", "engaging")
-WAITING = ("idle", "hold", "home", "engage_blocked")
 
 
 @dataclass
