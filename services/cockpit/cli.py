@@ -12,8 +12,9 @@ from homie_cockpit.config import CockpitConfig
 from homie_cockpit.inputs import INPUTS, InputError, make_input
 from homie_cockpit.lease_client import LeaseError
 from homie_common.keys import check_id
+from homie_common.links import describe_links, log_link_events, open_session_with_links
 from homie_common.profiles import load_profile
-from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args
 
 log = logging.getLogger("homie.cockpit")
 
@@ -45,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--auto", action="store_true",
         help="send as an autonomous source (SOURCE_AUTO), as a policy does; an operator may take over",
     )
+    p.add_argument(
+        "--emulate", action="store_true",
+        help="emulate every device (exoskeleton, gloves, pedals) on ptys and drive from them (replaces --input)",
+    )
+    p.add_argument("--emulate-script", metavar="FILE", help="motion script for --emulate (default: a looping demo)")
     p.add_argument("--web", metavar="HOST:PORT", help="serve the operator's web page (FPV, status, controls)")
     p.add_argument("--camera", default="head", help="video camera shown on the web page (default head)")
     p.add_argument("--stats-json", type=Path, help="write a JSON summary of what was sent on exit")
@@ -86,10 +92,11 @@ def main(argv: list[str] | None = None) -> int:
             **cfg_kwargs,
         )
         profile = load_profile(cfg.profile)
-        device = make_input(name, rest[0] if rest else None, profile)
+        device = _emulated_input(args, profile) if args.emulate else make_input(name, rest[0] if rest else None, profile)
         zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
-        session = open_session(zopts)
+        session = open_session_with_links(zopts)
+        log_link_events(session, log)
     except (InputError, SessionError, ValueError) as exc:
         print(f"homie-cockpit: error: {exc}", file=sys.stderr)
         return 2
@@ -103,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
             web, video = _start_web(args, cockpit, session)
         cockpit.take_control()
         stats = cockpit.run()
+        links = describe_links(session)  # which link each stream rode, for --stats-json
         if web is not None and not shutdown.is_set():
             log.info("input ended; the operator page stays up until Ctrl-C")
             shutdown.wait()
@@ -121,24 +129,53 @@ def main(argv: list[str] | None = None) -> int:
         stats.sent, stats.duration_s, stats.sent / max(stats.duration_s, 1e-9), stats.overruns, stats.ended_by,
     )
     if args.stats_json:
-        args.stats_json.write_text(json.dumps(stats.to_dict(), indent=2))
+        args.stats_json.write_text(json.dumps({**stats.to_dict(), "links": links}, indent=2))
     return 0
 
 
-DEVICE_COMMANDS = ("emulate", "setup", "calibrate", "read")
-DEVICES = ("exo",)  # gloves and pedals: not yet
+DEVICE_COMMANDS = ("emulate", "setup", "calibrate", "read", "devices")
+DEVICES = ("exo", "gloves", "pedals")
 
 
 def _device_command(argv: list[str]) -> int:
-    """`homie-cockpit emulate|setup|calibrate|read exo ...`."""
-    command, device = argv[0], argv[1] if len(argv) > 1 else None
-    if device not in DEVICES:
-        print(f"homie-cockpit {command}: choose a device: {', '.join(DEVICES)} (gloves and pedals are not built yet)",
-              file=sys.stderr)
-        return 2
-    from homie_cockpit.devices.dynamixel.cli import COMMANDS
+    """`homie-cockpit emulate [exo]`, `devices`, `setup exo`, `calibrate|read exo|gloves|pedals`."""
+    from homie_cockpit.devices.rig import cli as rig_cli
 
-    return COMMANDS[command](argv[2:])
+    command, device = argv[0], argv[1] if len(argv) > 1 else None
+    if command == "devices":
+        return rig_cli.main_devices(argv[1:])
+    if command == "emulate" and (device is None or device.startswith("-") or device == "all"):
+        return rig_cli.main_emulate_all(argv[2:] if device == "all" else argv[1:])
+    supported = {"setup": ("exo",)}.get(command, DEVICES)
+    if device not in supported:
+        print(f"homie-cockpit {command}: choose a device: {', '.join(supported)}", file=sys.stderr)
+        return 2
+    if device == "exo":
+        from homie_cockpit.devices.dynamixel.cli import COMMANDS
+
+        return COMMANDS[command](argv[2:])
+    if command == "calibrate":
+        return (rig_cli.main_calibrate_gloves if device == "gloves" else rig_cli.main_calibrate_pedals)(argv[2:])
+    if command == "read":
+        return rig_cli.main_read_boards(device, argv[2:])
+    print(f"homie-cockpit {command} {device}: not a command (gloves and pedals stream: emulate them all with "
+          "`homie-cockpit emulate`)", file=sys.stderr)
+    return 2
+
+
+def _emulated_input(args, profile):
+    """`--emulate`: every device's emulator in its own process, and the rig input reading them."""
+    from homie_cockpit.devices.rig import build, motion
+    from homie_cockpit.devices.rig.emulated import EmulatedRig
+
+    try:
+        script = motion.load(args.emulate_script) if args.emulate_script else None
+    except motion.MotionScriptError as e:
+        raise InputError(str(e)) from None
+    rig = EmulatedRig(script).start()
+    paths = rig.paths()
+    log.info("emulated devices: %s", ", ".join(f"{k} {v}" for k, v in paths.items()))
+    return build.from_emulated(rig, profile)
 
 
 def _start_web(args, cockpit, session):

@@ -60,10 +60,23 @@ def _exo(arg: str | None, profile: RobotProfile) -> InputDevice:
     return make_exo_input(arg, profile)
 
 
+def _rig(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.devices.rig.build import from_config
+    from homie_cockpit.devices.rig.config import RigConfig, RigConfigError
+
+    if not arg:
+        raise InputError("--input rig needs the rig config FILE (ports and calibrations of exo, gloves, pedals)")
+    try:
+        return from_config(RigConfig.load(arg), profile)
+    except RigConfigError as e:
+        raise InputError(str(e)) from None
+
+
 INPUTS: dict[str, Callable[[str | None, RobotProfile], InputDevice]] = {
     "script": _script,
     "keyboard": _keyboard,
     "exo": _exo,  # exoskeleton arms: `--input exo PORT[,PORT2]`
+    "rig": _rig,  # exo + gloves + pedals: `--input rig FILE` (see homie_cockpit.devices.rig.config)
 }
 
 
