@@ -1,0 +1,83 @@
+"""The cockpit with every device emulated (`homie-cockpit --emulate`) drives `homie-robot --sim`.
+
+Real processes and real bytes all the way: the servo chain answers Protocol 2.0 on a pty,
+the gloves and pedals stream their frames on ptys, the cockpit reads them through the
+SDK and pyserial and publishes packets over Zenoh, and the robot's state is read back.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+from tests.e2e.procs import StateRecorder, cockpit, robot
+
+pytestmark = pytest.mark.e2e
+
+ZERO = "0,0,0,0,0,0,0"
+POSE_A = ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.6,-0.3,-0.2,0.9,-0.3,0.2,0.2")
+POSE_B = ("-0.2,0.8,-0.3,1.3,-0.4,-0.3,0.3", "0.3,-0.5,0.4,0.6,0.5,-0.2,-0.3")
+# The operator: still at the G1 zero pose while the robot engages, then two poses, each
+# held for a while; the left hand closes part way; feet stay off the pedals.
+SCRIPT = f"""\
+0    left_arm={ZERO} right_arm={ZERO} left_glove=0 right_glove=0 pedals=0,0,0 buttons=0,0
+3    left_arm={ZERO} right_arm={ZERO}
+4.5  left_arm={POSE_A[0]} right_arm={POSE_A[1]} left_glove=0.6
+30
+"""
+SCRIPT_B = SCRIPT.replace("30\n", f"9 left_arm={POSE_A[0]} right_arm={POSE_A[1]}\n"
+                                  f"10.5 left_arm={POSE_B[0]} right_arm={POSE_B[1]}\n30\n")
+
+
+def arm_vector(pose) -> np.ndarray:
+    return np.array([float(x) for side in pose for x in side.split(",")])
+
+
+def test_emulated_exoskeleton_gloves_and_pedals_drive_the_simulated_robot(tmp_path, port, g1):
+    script = tmp_path / "operator.txt"
+    script.write_text(SCRIPT_B)
+    robot_proc = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    cp = None
+    try:
+        rec.wait_ready(robot_proc)
+        cp = cockpit(port, tmp_path / "cockpit.log", "--emulate", "--emulate-script", str(script), "--source-id", "77")
+        arms = g1.arm_idx
+
+        def settled_on(pose, what: str):
+            """Wait until the robot is commanded `pose`, then it must hold it within 0.05 rad."""
+            target = arm_vector(pose)
+            got = rec.wait_for(lambda s: s.q_target.size and np.abs(s.q_target[arms] - target).max() < 0.005, timeout=20)
+            assert got is not None, f"the robot was never commanded {what}:\n{cp.output()}\n{robot_proc.output()}"
+            t_cmd = got.t_ns
+            rec.wait_for(lambda s: s.t_ns > t_cmd + 1.5e9, timeout=5)
+            window = [s for s in rec.snapshot() if t_cmd + 1.0e9 <= s.t_ns <= t_cmd + 1.5e9]
+            assert len(window) >= 10, f"only {len(window)} states while holding {what}"
+            err = np.array([np.abs(s.q[arms] - target).max() for s in window])
+            assert err.max() < 0.05, f"{what}: arm error up to {err.max():.3f} rad"
+            assert all(s.mode == "teleop" for s in window), [s.mode for s in window]
+            return window[-1]
+
+        at_a = settled_on(POSE_A, "pose A")
+        # The left glove at 0.6 flexion: the left index and middle bend (toward negative), the right hand stays open.
+        names = g1.joint_names
+        left_index_1 = names.index("left_hand_index_1_joint")
+        right_index_1 = names.index("right_hand_index_1_joint")
+        assert at_a.q_target[left_index_1] == pytest.approx(-0.6 * 1.7453, abs=0.03)
+        assert at_a.q[left_index_1] < -0.6 and abs(at_a.q[right_index_1]) < 0.1
+        # The pedals: released, so standing still at full height.
+        assert np.allclose(at_a.loco, [0.0, 0.0, 0.0, g1.loco.default_height], atol=1e-3)
+        settled_on(POSE_B, "pose B")
+
+        counters = rec.latest().counters
+        assert sum(counters["rejected"].values()) == 0, counters
+        assert counters["accepted"] > 1000
+    finally:
+        if cp is not None:
+            if cp.p.poll() is None:
+                cp.terminate_and_time(signal.SIGTERM)
+            cp.stop()
+        rec.close()
+        robot_proc.stop()
