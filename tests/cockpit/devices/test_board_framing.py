@@ -107,4 +107,5 @@ def test_bit_flips_anywhere_in_a_stream_lose_exactly_the_flipped_frames(flips, c
     d = f.FrameDecoder(GLOVE_LENGTHS)
     out = [fr for i in range(0, len(stream), chunk) for fr in d.feed(stream[i:i + chunk])]
     assert [fr.seq for fr in out] == [s for s in range(40) if s not in flips]
-    assert d.stats.lost == len(flips) - (1 if 0 in flips else 0)  # a lost first frame leaves no gap
+    first = min(s for s in range(40) if s not in flips)
+    assert d.stats.lost == sum(1 for k in flips if k > first)  # frames lost before the first one leave no gap

@@ -8,6 +8,7 @@ group comes back by itself. Nothing here waits on a port.
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 
@@ -29,7 +30,7 @@ class RigInput:
 
     def __init__(self, profile: RobotProfile, exo: ExoArms | None = None, gloves: Gloves | None = None,
                  hand: HandProfile | None = None, pedals: Pedals | None = None, on_close=None,
-                 first_frame_timeout_s: float = 3.0) -> None:
+                 first_frame_timeout_s: float = 3.0, log_every_s: float = 5.0) -> None:
         if gloves is not None and hand is None:
             raise InputError("gloves need a hand profile")
         self.profile, self.exo, self.gloves, self.hand, self.pedals = profile, exo, gloves, hand, pedals
@@ -38,6 +39,8 @@ class RigInput:
         self.first_frame_timeout_s = first_frame_timeout_s
         self.groups_sent = {"arms": 0, "hands": 0, "loco": 0}
         self.frames = 0
+        self.log_every_s = log_every_s
+        self._next_log = time.monotonic() + log_every_s
 
     def start(self) -> None:
         if self.gloves is not None:
@@ -78,7 +81,24 @@ class RigInput:
         for group, value in (("arms", frame.arms), ("hands", frame.hands), ("loco", frame.loco)):
             if value is not None:
                 self.groups_sent[group] += 1
+        if self.log_every_s and time.monotonic() >= self._next_log:
+            self._next_log = time.monotonic() + self.log_every_s
+            log.info("device rates %s", json.dumps(self.rates()))
         return frame
+
+    def rates(self) -> dict:
+        """Per device: reads or frames per second, healthy or not, frames dropped and lost."""
+        out: dict = {}
+        if self.exo is not None:
+            r = self.exo.read()
+            out["exo"] = {"hz": [round(x, 1) for x in (r.rates_hz if r else ())], "healthy": bool(r and r.valid)}
+        for board in self._boards():
+            st = board.status()
+            dec = st["decoder"]
+            out[board.config.name.replace(" ", "_")] = {
+                "hz": st["rate_hz"], "healthy": st["healthy"], "dropped": sum(dec["dropped"].values()), "lost": dec["lost"],
+            }
+        return out
 
     def status(self) -> dict:
         """Per device: state, rates, decoder counters, the latest reading."""
