@@ -6,7 +6,8 @@ Scenarios (commands at 1 kHz from a scripted cockpit to `homie-robot --sim`):
 - loopback: one machine, default configuration;
 - wifi-good: 3 ± 2 ms, 1 % loss (link emulator; needs root), the UDP-commands config;
 - wifi-bad + video: 10 ± 8 ms, 5 % loss, 8 Mbit/s cap, with 640x480 30 fps video from
-  the robot side to the cockpit side (needs homie-video).
+  the robot side to the cockpit side (needs homie-video); once as is, once with the
+  cockpit putting each packet twice (`--copies 2`).
 Latency is t_recv - t_send of every accepted packet (one host, one clock: exact);
 delivery is accepted / sent. Writes `suite.md` (a markdown table), `suite.json` and
 `suite.png` into --out.
@@ -42,7 +43,7 @@ def script(seconds: float, path: Path) -> Path:
 
 
 def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_cfg: Path | None,
-                 cockpit_cfg: Path | None, extra_robot_side=(), extra_cockpit_side=()) -> dict:
+                 cockpit_cfg: Path | None, extra_robot_side=(), extra_cockpit_side=(), cockpit_args=()) -> dict:
     """Robot + collector on the robot side, cockpit on the cockpit side; returns the figures."""
     zr = ["--zenoh-config", str(robot_cfg)] if robot_cfg else ["--listen", robot_endpoint]
     zc = ["--zenoh-config", str(cockpit_cfg)] if cockpit_cfg else ["--connect", robot_endpoint]
@@ -51,13 +52,15 @@ def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_c
     time.sleep(3.0)
     out = work / "collected.json"
     collector = spawn("robot", [sys.executable, str(HERE / "suite" / "collect_state.py"), robot_endpoint, "g1a",
-                                str(seconds + 4), str(out)])  # beside the robot: no link in between
+                                str(seconds + 90), str(out)])  # beside the robot: no link in between
     watchers = [spawn(side, argv) for side, argv in extra_cockpit_side]  # they end by themselves
     stats = work / "stats.json"
     cockpit = spawn("cockpit", [str(BIN / "homie-cockpit"), *zc, "--input", "script", str(script(seconds, work / "s.txt")),
-                                "--rate", "1000", "--lease-wait", "30", "--stats-json", str(stats)])
+                                "--rate", "1000", "--lease-wait", "30", "--stats-json", str(stats), *cockpit_args])
     try:
         cockpit.wait(timeout=seconds + 60)
+        time.sleep(1.5)  # the last state messages, with the last latency samples
+        collector.terminate()
         for p in [collector, *watchers]:
             p.wait(timeout=30)
     finally:
@@ -69,7 +72,8 @@ def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_c
                 p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
-    sent = json.loads(stats.read_text())["sent"]
+    cockpit_stats = json.loads(stats.read_text())
+    sent = cockpit_stats["sent"]
     got = json.loads(out.read_text())
     lat = np.array(got["latency_us"], dtype=float) / 1e3
     accepted = got["accepted"][1] - got["accepted"][0]
@@ -79,6 +83,8 @@ def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_c
         "delivery": accepted / sent,
         "latency_ms": {q: float(np.percentile(lat, v)) for q, v in (("p50", 50), ("p99", 99), ("p99.9", 99.9), ("max", 100))},
         "watchdog_trips": got["watchdog_trips"],
+        "robot_counters": got.get("counters"),
+        "cockpit_links": cockpit_stats.get("links"),
         "_latency_ms": lat.tolist(),
     }
 
@@ -115,7 +121,7 @@ def link_configs(link, work: Path) -> tuple[Path, Path]:
     return out[0], out[1]
 
 
-def emulated(profile: str, seconds: float, work: Path, video: bool) -> dict:
+def emulated(profile: str, seconds: float, work: Path, video: bool, copies: int = 1) -> dict:
     from homie_linkemu import LinkEmulator, unavailable_reason
 
     reason = unavailable_reason()
@@ -136,7 +142,8 @@ def emulated(profile: str, seconds: float, work: Path, video: bool) -> dict:
             robot_side = [("robot", [str(BIN / "homie-video"), "--source", "pattern", "--zenoh-config", str(cockpit_cfg)])]
             cockpit_side = [("cockpit", [sys.executable, str(HERE / "suite" / "watch_video.py"), str(cockpit_cfg),
                                          str(seconds + 4), str(work / "video.json")])]
-        result = run_commands(seconds, work, spawn, endpoint, robot_cfg, cockpit_cfg, robot_side, cockpit_side)
+        result = run_commands(seconds, work, spawn, endpoint, robot_cfg, cockpit_cfg, robot_side, cockpit_side,
+                              cockpit_args=("--copies", str(copies)))
         if video and (work / "video.json").exists():
             result["video"] = json.loads((work / "video.json").read_text())
         result["link"] = link.stats().as_dict()
@@ -183,6 +190,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "suite")
     ap.add_argument("--only", nargs="*", help="scenario names to run")
+    ap.add_argument("--logs", type=Path, help="keep each scenario's process logs in LOGS/<scenario>/")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     scenarios = {
@@ -191,14 +199,21 @@ def main() -> None:
         "wifi-good": lambda w: emulated("wifi-good", a.seconds, w, video=False),
         "wifi-good + video": lambda w: emulated("wifi-good", a.seconds, w, video=True),
         "wifi-bad + video": lambda w: emulated("wifi-bad", a.seconds, w, video=True),
+        "wifi-bad + video, 2 copies": lambda w: emulated("wifi-bad", a.seconds, w, video=True, copies=2),
     }
     results = {}
     for name, run in scenarios.items():
         if a.only and name not in a.only:
             continue
         print(f"running {name} for {a.seconds:g} s ...", flush=True)
-        with tempfile.TemporaryDirectory() as d:
-            results[name] = run(Path(d))
+        if a.logs:
+            work = a.logs / name.replace(" ", "").replace("+", "_")
+            shutil.rmtree(work, ignore_errors=True)
+            work.mkdir(parents=True)
+            results[name] = run(work)
+        else:
+            with tempfile.TemporaryDirectory() as d:
+                results[name] = run(Path(d))
     info = machine_info()
     md = table(results, info)
     print(md)

@@ -143,6 +143,12 @@ class RobotState:
         )
 
 
+def rejections(counters: dict) -> int:
+    """Rejected packets that mean something is wrong: every reason summed, less the
+    repeats (the copies a cockpit sends on purpose with --copies, counted as stale_seq)."""
+    return sum((counters.get("rejected") or {}).values()) - int(counters.get("repeats", 0))
+
+
 def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray) -> bytes:
     """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)}."""
     return msgpack.packb(

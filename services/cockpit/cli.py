@@ -33,6 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"input device: {' | '.join(INPUTS)}; `script FILE` replays a script (default keyboard)",
     )
     p.add_argument("--rate", type=float, default=250.0, help="packets per second (default 250)")
+    p.add_argument("--copies", type=int, default=1,
+                   help="put each packet N times (default 1); 2 on a lossy UDP link: the robot keeps the first "
+                        "copy and counts the rest as repeats")
     p.add_argument("--source-id", type=int, help="this cockpit's source id, 0..65535 (default random)")
     p.add_argument("--name", default="cockpit", help="name shown to other operators")
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
@@ -84,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             robot=args.robot,
             profile=args.profile,
             rate_hz=args.rate,
+            copies=args.copies,
             name=args.name,
             lease_wait_s=args.lease_wait,
             rt_priority=args.rt_priority,

@@ -127,7 +127,8 @@ class Cockpit:
                     self.last_frame = frame
                     packet = self.builder.build(frame) if self.holding else None
                 if packet is not None:
-                    self._pub.put(packet)
+                    for _ in range(cfg.copies):  # express puts: each copy is its own datagram
+                        self._pub.put(packet)
                     last_ns = time.time_ns()
                     first_ns = first_ns or last_ns
                     self.sent += 1

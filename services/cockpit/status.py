@@ -9,7 +9,7 @@ import time
 import zenoh
 
 from homie_common.keys import RobotKeys
-from homie_common.state import RobotState
+from homie_common.state import RobotState, rejections
 
 
 class StateWatch:
@@ -46,12 +46,13 @@ def format_status(rate_hz: float, sent: int, state: RobotState | None, source_id
         else "latency -"
     )
     c = state.counters
-    rejected = sum((c.get("rejected") or {}).values())
+    rejected = rejections(c)
     if source_id is not None and state.lease_holder != source_id:
         me += f"(NOT the lease holder: {state.lease_holder}) "
     return (
         f"{me}sending {rate_hz:6.1f} Hz ({sent} sent) | robot {state.mode} ({state.reason}) | {latency} | "
         f"accepted {c.get('accepted', 0)} rejected {rejected}"
+        + (f" (+{c['repeats']} repeats)" if c.get("repeats") else "")
     )
 
 

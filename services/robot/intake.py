@@ -50,9 +50,13 @@ class IntakeCounters:
     accepted: int = 0
     rejected: dict[str, int] = field(default_factory=lambda: {r.value: 0 for r in RejectReason})
     clamped: int = 0
+    # Of the stale_seq rejections, the byte-for-byte copies of the last accepted packet: a
+    # cockpit sending each packet twice (--copies 2), not a replay or a reorder.
+    repeats: int = 0
 
     def as_dict(self) -> dict:
-        return {"accepted": self.accepted, "rejected": dict(self.rejected), "clamped": self.clamped}
+        return {"accepted": self.accepted, "rejected": dict(self.rejected), "clamped": self.clamped,
+                "repeats": self.repeats}
 
 
 class CommandIntake:
@@ -65,6 +69,7 @@ class CommandIntake:
         self._lock = threading.Lock()
         self._last_seq: int | None = None
         self._seq_epoch: int | None = None
+        self._last_bytes = b""
         self._arm_lo = profile.lower[profile.arm_idx]
         self._arm_hi = profile.upper[profile.arm_idx]
         self._loco_lo = profile.loco.lower()
@@ -85,8 +90,10 @@ class CommandIntake:
             if self._seq_epoch != self.lease.epoch:
                 self._seq_epoch, self._last_seq = self.lease.epoch, None
             if self._last_seq is not None and not seq_newer(p.seq, self._last_seq):
+                if p.seq == self._last_seq and data == self._last_bytes:
+                    self.counters.repeats += 1
                 return self._reject(RejectReason.STALE_SEQ)
-            self._last_seq = p.seq
+            self._last_seq, self._last_bytes = p.seq, bytes(data)
             self.counters.accepted += 1
             self.latency.add(t_recv_ns - p.t_send_ns)
             self.latest = self._clamp(p, t_recv_ns)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from homie_common.keys import RobotKeys, check_id, instance_of
-from homie_common.state import CommandEcho, RobotState
+from homie_common.state import CommandEcho, RobotState, rejections
 from homie_common.stats import LatencyLog, summarize
 
 
@@ -60,3 +60,9 @@ def test_latency_log_drains_only_new_samples_and_counts_overwrites():
     s = summarize(np.arange(1, 101))
     assert s["n"] == 100 and s["max_ns"] == 100 and 50 <= s["p50_ns"] <= 51 and s["p99_ns"] >= 99
     assert summarize(np.array([])) == {"n": 0}
+
+
+def test_rejections_leave_out_the_repeats_a_cockpit_sends_on_purpose():
+    counters = {"rejected": {"crc": 2, "stale_seq": 7, "not_owner": 1}, "repeats": 6}
+    assert rejections(counters) == 4
+    assert rejections({"rejected": {"crc": 1}}) == 1  # a robot that does not count repeats

@@ -43,6 +43,20 @@ def test_accepts_in_order_and_rejects_duplicates_replays_reorders(g1):
     assert c.accepted == 3 and c.rejected["stale_seq"] == 2
 
 
+def test_identical_copy_is_a_repeat_but_an_altered_one_is_not(g1):
+    """--copies 2 sends each packet twice: the copy is stale_seq (as PROTOCOL.md says) and also
+    counted as a repeat; a different packet reusing the seq is only stale_seq."""
+    intake, _ = holder_intake(g1)
+    first = pkt(20)
+    assert intake.offer(first) is None
+    assert intake.offer(first) == "stale_seq"
+    assert intake.offer(pkt(20, arms=(0.1,) * 14)) == "stale_seq"  # same seq, other content
+    assert intake.offer(pkt(19)) == "stale_seq"
+    c = intake.counters
+    assert c.accepted == 1 and c.rejected["stale_seq"] == 3 and c.repeats == 1
+    assert intake.counters.as_dict()["repeats"] == 1
+
+
 def test_seq_accepted_across_wraparound(g1):
     intake, _ = holder_intake(g1)
     for seq in (2**32 - 2, 2**32 - 1, 0, 1):

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 from aiohttp import WSMsgType, web
 
 from homie_cockpit.cockpit import Cockpit
+from homie_common.state import rejections
 
 log = logging.getLogger("homie.cockpit.web")
 NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as if live
@@ -56,7 +57,8 @@ def robot_status(cockpit: Cockpit) -> dict | None:
         "latency_p50_ms": lat["p50_ns"] / 1e6 if lat.get("n") else None,
         "latency_p99_ms": lat["p99_ns"] / 1e6 if lat.get("n") else None,
         "accepted": c.get("accepted", 0),
-        "rejected": sum((c.get("rejected") or {}).values()),
+        "rejected": rejections(c),
+        "repeats": c.get("repeats", 0),
         "age_ms": (time.time_ns() - s.t_ns) / 1e6,
     }
 

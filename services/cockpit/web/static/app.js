@@ -21,7 +21,7 @@ function showStatus(s) {
     $("lease").textContent = r.lease_holder === null ? "free" :
       `${r.lease_name || "source"} (${r.lease_holder})${mine ? " — you" : ""}, epoch ${r.lease_epoch}`;
     $("latency").textContent = `p50 ${fmt(r.latency_p50_ms)} ms, p99 ${fmt(r.latency_p99_ms)} ms`;
-    $("link").textContent = `state ${fmt(r.age_ms, 0)} ms old, ${r.accepted} accepted, ${r.rejected} rejected`;
+    $("link").textContent = `state ${fmt(r.age_ms, 0)} ms old, ${r.accepted} accepted, ${r.rejected} rejected${r.repeats ? ` (+${r.repeats} repeats)` : ""}`;
   } else {
     mode.textContent = "no robot";
     mode.className = "mode damping";
