@@ -89,6 +89,7 @@ class BusReader:
         self._sample: BusSample | None = None
         self._error: ExoError | None = None
         self._times: collections.deque[float] = collections.deque(maxlen=4096)
+        self._rate_cache: tuple[float, float, float] | None = None  # (window, when, rate)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -102,13 +103,20 @@ class BusReader:
             return self._sample, self._error
 
     def rate_hz(self, window_s: float = 1.0) -> float:
-        """Full reads per second over the last `window_s`."""
+        """Full reads per second over the last `window_s`.
+
+        Every `ExoArms.read()` asks, i.e. the sender at every tick, so the answer is kept
+        for 20 ms: scanning a second of read times at 500 Hz cost the sender a tenth of a core.
+        """
         now = time.monotonic()
+        cached = self._rate_cache
+        if cached is not None and cached[0] == window_s and now - cached[1] < 0.02:
+            return cached[2]
         with self._lock:
             ts = [t for t in self._times if now - t <= window_s]
-        if len(ts) < 2 or now - ts[-1] > window_s / 2:
-            return 0.0
-        return (len(ts) - 1) / (ts[-1] - ts[0])
+        rate = 0.0 if len(ts) < 2 or now - ts[-1] > window_s / 2 else (len(ts) - 1) / (ts[-1] - ts[0])
+        self._rate_cache = (window_s, now, rate)
+        return rate
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._run, name=f"exo-bus {self.cfg.port}", daemon=True)

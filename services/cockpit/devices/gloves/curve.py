@@ -25,6 +25,15 @@ def fraction_from_t(t: np.ndarray | float, kappa: float) -> np.ndarray:
     return np.expm1(kappa * t) / math.expm1(kappa)
 
 
+def fractions_from_t(t: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+    """`fraction_from_t` per channel, each with its own κ (vectorized: the sender calls it per tick)."""
+    t = np.clip(t, 0.0, 1.0)
+    kappa = np.asarray(kappa, dtype=np.float64)
+    linear = np.abs(kappa) < _LINEAR
+    k = np.where(linear, 1.0, kappa)
+    return np.where(linear, t, np.expm1(k * t) / np.expm1(k))
+
+
 def t_from_fraction(f: np.ndarray | float, kappa: float) -> np.ndarray:
     """The inverse: the normalized reading at which the joint is at θ/θ_range = f."""
     f = np.clip(np.asarray(f, dtype=np.float64), 0.0, 1.0)

@@ -16,7 +16,7 @@ from homie_cockpit.devices.boards.framing import TYPE_LEFT_GLOVE, TYPE_RIGHT_GLO
 from homie_cockpit.devices.boards.reader import DEFAULT_BAUD, BoardConfig, BoardReader
 from homie_cockpit.devices.gloves.calibration import GloveCalibration
 from homie_cockpit.devices.gloves.channels import N_CHANNELS
-from homie_cockpit.devices.gloves.curve import fraction_from_t
+from homie_cockpit.devices.gloves.curve import fractions_from_t
 
 FRAME_TYPES = {"left": TYPE_LEFT_GLOVE, "right": TYPE_RIGHT_GLOVE}
 GLOVE_PAYLOAD = 2 * N_CHANNELS
@@ -50,7 +50,12 @@ class Gloves:
     def __init__(self, config: GlovesConfig, left: GloveCalibration, right: GloveCalibration) -> None:
         self.config = config
         self.calibrations = {"left": left, "right": right}
-        self._curves = {side: cal.curves() for side, cal in self.calibrations.items()}
+        self._curves = {}  # per side: r_open, r_close - r_open, κ, range (vectors over the 15 channels)
+        for side, cal in self.calibrations.items():
+            curves = cal.curves()
+            r_open = np.array([c.r_open for c in curves])
+            self._curves[side] = (r_open, np.array([c.r_close for c in curves]) - r_open,
+                                  np.array([c.kappa for c in curves]), np.array([c.range_rad for c in curves]))
         self.readers = {side: BoardReader(config.board(side)) for side in ("left", "right")}
 
     def start(self) -> Gloves:
@@ -68,12 +73,8 @@ class Gloves:
             return None
         frame, t = got
         counts = np.asarray(frame.values, float)
-        curves = self._curves[side]
-        r_open = np.array([c.r_open for c in curves])
-        r_close = np.array([c.r_close for c in curves])
-        tt = np.clip((counts - r_open) / (r_close - r_open), 0.0, 1.0)
-        fractions = np.array([float(fraction_from_t(x, c.kappa)) for x, c in zip(tt, curves)])
-        ranges = np.array([c.range_rad for c in curves])
+        r_open, span, kappa, ranges = self._curves[side]
+        fractions = fractions_from_t((counts - r_open) / span, kappa)
         return GloveSide(counts, fractions, fractions * ranges, self.readers[side].healthy(), t)
 
     def read(self) -> tuple[GloveSide | None, GloveSide | None]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -54,17 +55,31 @@ class HandProfile:
     def joint_names(self) -> tuple[str, ...]:
         return tuple(j.name for j in self.joints)
 
+    @cached_property
+    def _mix(self) -> np.ndarray:
+        """(joints × 30) averaging weights over [left glove, right glove] channels."""
+        w = np.zeros((len(self.joints), 2 * N_CHANNELS))
+        for i, j in enumerate(self.joints):
+            base = 0 if j.side == "left" else N_CHANNELS
+            for s in j.sources:
+                w[i, base + s] += 1.0 / len(j.sources)
+        return w
+
+    @cached_property
+    def _open(self) -> np.ndarray:
+        return np.array([j.open for j in self.joints])
+
+    @cached_property
+    def _travel(self) -> np.ndarray:
+        return np.array([j.closed - j.open for j in self.joints])
+
     def flexion(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Each joint's flexion in [0, 1] (table order), from the two gloves' 15 fractions."""
-        gloves = {"left": np.asarray(left, float), "right": np.asarray(right, float)}
-        return np.array([float(np.clip(gloves[j.side][list(j.sources)].mean(), 0.0, 1.0)) for j in self.joints])
+        return np.clip(self._mix @ np.concatenate((left, right)), 0.0, 1.0)
 
     def targets(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Joint angles (rad, table order)."""
-        f = self.flexion(left, right)
-        lo = np.array([j.open for j in self.joints])
-        hi = np.array([j.closed for j in self.joints])
-        return lo + f * (hi - lo)
+        return self._open + self.flexion(left, right) * self._travel
 
     def commands(self, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Driver integers (table order) for a hand with a `[command]` scale."""

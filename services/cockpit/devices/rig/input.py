@@ -69,9 +69,9 @@ class RigInput:
             r = self.exo.read()
             if r is not None and r.valid:
                 frame.arms = r.q.copy()
-        if self.gloves is not None and self.gloves.healthy():
+        if self.gloves is not None:
             left, right = self.gloves.read()
-            if left is not None and right is not None:
+            if left is not None and right is not None and left.valid and right.valid:
                 frame.hands = self.hand.targets(left.fractions, right.fractions)[self._hand_order]
         if self.pedals is not None:
             p = self.pedals.read()
