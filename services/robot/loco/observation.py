@@ -8,9 +8,29 @@ from homie_robot.loco.profile import PolicyProfile
 
 
 def projected_gravity(quat_wxyz: np.ndarray) -> np.ndarray:
-    """World gravity direction (0, 0, -1) in the body frame."""
-    w, x, y, z = quat_wxyz
-    return -np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)])
+    """World gravity direction (0, 0, -1) in the body frame; quaternions [..., 4] give [..., 3]."""
+    w, x, y, z = (quat_wxyz[..., i] for i in range(4))
+    return -np.stack([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)], axis=-1)
+
+
+def build_frame(p: PolicyProfile, command: np.ndarray, gyro: np.ndarray, gravity: np.ndarray, q_rel: np.ndarray,
+                dq: np.ndarray, last_action: np.ndarray) -> np.ndarray:
+    """One observation frame, scaled as the profile says; every argument may carry leading batch axes.
+
+    Shared by the runner (one robot) and the trainer (a batch), so both see the same layout.
+    `q_rel` is q - default and `dq` the joint velocities, both in the profile's joint order.
+    """
+    return np.concatenate(
+        (
+            command * p.command_scale,
+            gyro * p.ang_vel_scale,
+            gravity * p.gravity_scale,
+            q_rel * p.dof_pos_scale,
+            dq * p.dof_vel_scale,
+            last_action,
+        ),
+        axis=-1,
+    )
 
 
 class ObservationBuilder:
@@ -31,17 +51,8 @@ class ObservationBuilder:
         self.last_action[:] = 0.0
 
     def build(self, command: np.ndarray, gyro: np.ndarray, quat: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        p = self.p
-        frame = np.concatenate(
-            (
-                command * p.command_scale,
-                gyro * p.ang_vel_scale,
-                projected_gravity(quat) * p.gravity_scale,
-                (q[self.idx] - self.q0) * p.dof_pos_scale,
-                dq[self.idx] * p.dof_vel_scale,
-                self.last_action,
-            )
-        )
+        frame = build_frame(self.p, command, gyro, projected_gravity(quat), q[self.idx] - self.q0, dq[self.idx],
+                            self.last_action)
         self.history[:-1] = self.history[1:]  # oldest first: shift left, newest at the end
         self.history[-1] = frame
         return self.history.reshape(1, -1)

@@ -1,0 +1,1 @@
+"""homie-train-loco: HOMIE's π_loco recipe (curriculum, r_knee, symmetry) in vectorized MuJoCo."""

@@ -1,0 +1,95 @@
+"""The trainer end to end on the tiny config: runs, resumes exactly, exports a runnable policy."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from homie_robot.backends.mujoco_sim import MujocoBackend
+from homie_robot.loco.evaluate import run_episode
+from homie_robot.loco.runner import LocoRunner
+from homie_robot.loco.train import cli
+from homie_robot.loco.train.config import from_dict, load_config
+from homie_robot.loco.train.trainer import Trainer
+
+TINY = Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml")))
+
+
+def tiny(**run):
+    cfg = load_config(TINY)
+    for k, v in run.items():
+        setattr(cfg.run, k, v)
+    return cfg
+
+
+def params(t: Trainer) -> torch.Tensor:
+    return torch.cat([p.detach().flatten() for p in t.ac.parameters()])
+
+
+def test_resume_reproduces_the_next_iteration(tmp_path):
+    a = Trainer(tiny(), tmp_path / "a")
+    a.iterate()
+    a.save(tmp_path / "state.pt")
+    row_a = a.iterate()
+    b = Trainer.resume(tmp_path / "state.pt", tmp_path / "b")
+    assert b.iteration == 1 and b.env_steps == a.env_steps - 128
+    row_b = b.iterate()
+    assert torch.equal(params(a), params(b))
+    for key in ("mean_return", "surrogate", "value", "track_vx", "curriculum_ratio", "lr"):
+        assert row_a[key] == row_b[key] or (np.isnan(row_a[key]) and np.isnan(row_b[key])), key
+    np.testing.assert_array_equal(a.env.phys, b.env.phys)
+
+
+def test_same_seed_same_run_other_seed_other_run(tmp_path):
+    a, b = Trainer(tiny(), tmp_path / "a"), Trainer(tiny(), tmp_path / "b")
+    c = Trainer(tiny(seed=4), tmp_path / "c")
+    for t in (a, b, c):
+        t.iterate()
+    assert torch.equal(params(a), params(b))
+    assert not torch.equal(params(a), params(c))
+
+
+@pytest.mark.parametrize("table,key", [("curriculum", "enabled"), ("rewards", "knee_enabled"), ("symmetry", "enabled")])
+def test_each_technique_switches_off(tmp_path, table, key):
+    cfg = tiny()
+    setattr(getattr(cfg, table), key, False)
+    t = Trainer(cfg, tmp_path)
+    row = t.iterate()
+    if table == "curriculum":
+        assert t.env.curriculum.ratio == 1.0
+    elif table == "rewards":
+        assert "knee" not in row
+    else:
+        assert row["sym_actor"] == 0.0 and row["sym_critic"] == 0.0
+
+
+def test_symmetry_loss_is_on_by_default(tmp_path):
+    row = Trainer(tiny(), tmp_path).iterate()
+    assert row["sym_actor"] > 0 and "knee" in row
+
+
+def test_unknown_config_key_is_an_error():
+    with pytest.raises(ValueError, match="unknown key"):
+        from_dict({"ppo": {"epoch": 3}})
+    with pytest.raises(ValueError, match="unknown reward"):
+        from_dict({"rewards": {"scales": {"track_vz": 1.0}}})
+
+
+def test_cli_trains_exports_and_the_runner_walks_with_it(tmp_path, g1):
+    out = tmp_path / "run"
+    assert cli.main(["--config", str(TINY), "--out", str(out), "--no-progress"]) == 0
+    for name in ("state.pt", "metrics.csv", "policy_last.pt", "policy_last.toml", "learning_curves.png"):
+        assert (out / name).is_file(), name
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3
+    # resume to a later iteration count through the CLI: the CSV continues, not restarts
+    assert cli.main(["--resume", str(out / "state.pt"), "--out", str(out), "--iterations", "4", "--no-progress"]) == 0
+    assert [r.split(",")[0] for r in (out / "metrics.csv").read_text().splitlines()[1:]] == ["1", "2", "3", "4"]
+    runner = LocoRunner.from_checkpoint(out / "policy_last.pt", g1)
+    assert runner.profile.name == "policy_last" and runner.profile.obs_size == 456
+    r = run_episode(runner, MujocoBackend(g1, harness=False), lambda t: np.array([0, 0, 0, 0.74]), None, 0.2)
+    assert r.living_time_s > 0 and np.isfinite(r.height_error)
