@@ -1,4 +1,4 @@
-"""`homie-probe latency|rates`: measure a running robot's command path from the outside."""
+"""`homie-probe latency|video|rates`: measure a running robot's command and video paths from the outside."""
 
 from __future__ import annotations
 
@@ -11,15 +11,17 @@ from homie_common.keys import check_id
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 from homie_probe.latency import probe_latency
 from homie_probe.rates import probe_rates
+from homie_probe.video import probe_video
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-probe", description=__doc__)
-    p.add_argument("what", choices=("latency", "rates"))
+    p.add_argument("what", choices=("latency", "video", "rates"))
     p.add_argument("--robot", default="g1a")
+    p.add_argument("--camera", default="head", help="video: which camera (default head)")
     p.add_argument("--duration", type=float, default=10.0, help="seconds to listen (default 10)")
     p.add_argument("--json", type=Path, help="write the figures as JSON")
-    p.add_argument("--plot", type=Path, help="latency: histogram of one-way latency (PNG)")
+    p.add_argument("--plot", type=Path, help="latency, video: histograms and a time series (PNG)")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
     return p
 
@@ -41,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
             print_latency(result)
             if args.plot:
                 plot_latency(probe, result, args.plot)
+        elif args.what == "video":
+            vprobe, result = probe_video(session, args.robot, args.camera, args.duration, shutdown.event)
+            print_video(result)
+            if args.plot:
+                plot_video(vprobe, result, args.plot)
         else:
             result = probe_rates(session, args.robot, args.duration, shutdown.event).report(args.duration)
             print(json.dumps(result, indent=2))
@@ -69,16 +76,61 @@ def print_latency(r: dict) -> None:
         print(f"delivery (accepted / sent, from seq): {100 * r['delivery']:.2f} %")
 
 
-def plot_latency(probe, r: dict, path: Path) -> None:
+def print_video(r: dict) -> None:
+    if "error" in r:
+        print(f"homie-probe: {r['error']}", file=sys.stderr)
+        return
+    print(f"{r['frames']} frames, {r['fps']:.1f} fps, {r['missed']} missed, {r['corrupt']} corrupt")
+    for name, d in r["stages_ms"].items():
+        if d:
+            print(f"{name.replace('_', ' '):26s} p50 {d['p50']:8.2f}  p95 {d['p95']:8.2f}  p99 {d['p99']:8.2f}  "
+                  f"max {d['max']:8.2f} ms")
+    st = r["pattern_stamp"]
+    if st["checked"]:
+        print(f"pattern stamp read from the pixels: {st['checked']} frames, {st['mismatch']} disagree with the metadata")
+
+
+def _pyplot():
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        import numpy as np
     except ImportError:
         print("matplotlib not installed: no plot", file=sys.stderr)
+        return None
+    return plt
+
+
+def plot_video(probe, r: dict, path: Path) -> None:
+    plt = _pyplot()
+    if plt is None or "error" in r:
         return
+    import numpy as np
+
+    from homie_probe.video import STAGES
+
+    rows = np.array(probe.rows)
+    t = (np.array(probe.arrivals_ns) - probe.arrivals_ns[0]) / 1e9
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    bins = np.logspace(-2, 3, 80)
+    for i, name in enumerate(STAGES):
+        ax[0].hist(np.clip(rows[:, i], 1e-2, None), bins=bins, histtype="step", label=name.replace("_", " "))
+    ax[0].set_xscale("log"), ax[0].set_xlabel("ms"), ax[0].set_ylabel("frames"), ax[0].legend(fontsize=7)
+    ax[1].plot(t, rows[:, -1], ".", ms=3)
+    ax[1].set_xlabel("s"), ax[1].set_ylabel("glass to decoded (ms)")
+    fig.suptitle(f"video: {r['fps']:.1f} fps, glass to decoded p95 {r['stages_ms']['glass_to_decoded']['p95']:.1f} ms")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+
+
+def plot_latency(probe, r: dict, path: Path) -> None:
+    plt = _pyplot()
+    if plt is None:
+        return
+    import numpy as np
+
     s = probe.samples
     one_way = [(x.t_recv - x.t_send) / 1e3 - r["clock_offset_us"]["median"] for x in s]
     applied = [(x.t_applied - x.t_send) / 1e3 - r["clock_offset_us"]["median"] for x in s if x.t_applied]

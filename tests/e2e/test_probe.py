@@ -13,7 +13,8 @@ import pytest
 from homie_common.keys import RobotKeys
 from homie_common.packet import CommandPacket, decode
 from homie_probe.latency import probe_latency
-from tests.e2e.procs import StateRecorder, cockpit, console_script, robot
+from tests.conftest import free_port
+from tests.e2e.procs import Proc, StateRecorder, cockpit, console_script, robot
 
 pytestmark = pytest.mark.e2e
 
@@ -77,3 +78,27 @@ def test_probe_cli_writes_json(tmp_path, port):
     finally:
         rec.close()
         r.stop()
+
+
+def test_probe_video_stamps_agree_with_the_pixels(tmp_path, port):
+    """`homie-probe video` on a real homie-video: every pattern frame's capture time, read back
+    from the picture itself (an independent record), equals the stamp the stages start from."""
+    out, png = tmp_path / "video.json", tmp_path / "video.png"
+    probe = subprocess.Popen([console_script("homie-probe"), "video", "--listen", f"tcp/127.0.0.1:{port}",
+                              "--duration", "4", "--json", str(out), "--plot", str(png)],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(0.5)
+    v = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}",
+              "--listen", f"tcp/127.0.0.1:{free_port()}"], tmp_path / "video.log")
+    try:
+        text, _ = probe.communicate(timeout=30)
+        assert probe.returncode == 0, text + v.output()
+    finally:
+        v.stop()
+    r = json.loads(out.read_text())
+    assert r["frames"] >= 30 and 15 < r["fps"] < 35
+    assert r["pattern_stamp"] == {"checked": r["frames"], "mismatch": 0}
+    stages = r["stages_ms"]
+    assert all(stages[name]["n"] == r["frames"] for name in stages)
+    assert 0 < stages["encode_start_to_encoded"]["p50"] < stages["glass_to_decoded"]["p50"]
+    assert png.stat().st_size > 10_000
