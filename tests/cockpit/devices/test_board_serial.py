@@ -113,3 +113,13 @@ def test_a_missing_port_reports_why_and_keeps_trying(readers, tmp_path):
     r = readers(BoardConfig(str(tmp_path / "nothing"), "glove", reopen_every_s=0.05))
     assert wait_until(lambda: r.status()["state"] == "lost")
     assert "cannot open" in r.error and not r.healthy()
+
+
+def test_swapped_glove_ports_are_named_and_never_used(boards, readers):
+    from homie_cockpit.devices.boards.framing import TYPE_RIGHT_GLOVE
+
+    emu = boards(BoardSpec("right", TYPE_RIGHT_GLOVE, 300.0, counting))
+    r = readers(BoardConfig(emu.paths()["right"], "left glove", lengths=GLOVE))  # the left glove's reader
+    assert wait_until(lambda: r.foreign_frames > 10)
+    assert r.latest() is None and not r.healthy()
+    assert "sends right glove frames, not left glove ones: ports swapped?" in r.status()["error"]

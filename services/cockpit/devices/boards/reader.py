@@ -19,11 +19,12 @@ from dataclasses import dataclass
 
 import serial
 
-from homie_cockpit.devices.boards.framing import Frame, FrameDecoder
+from homie_cockpit.devices.boards.framing import TYPE_LEFT_GLOVE, TYPE_PEDALS, TYPE_RIGHT_GLOVE, Frame, FrameDecoder
 
 log = logging.getLogger("homie.cockpit.boards")
 
 DEFAULT_BAUD = 921_600  # DEVICES.md §4.2: a glove at 300 Hz loads it 12 %
+TYPE_NAMES = {TYPE_LEFT_GLOVE: "left glove", TYPE_RIGHT_GLOVE: "right glove", TYPE_PEDALS: "pedal box"}
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,8 @@ class BoardReader:
         self.config = config
         self.on_frame = on_frame
         self.decoder = FrameDecoder(dict(config.lengths))
+        self.expected_types = {t for t, _ in config.lengths}
+        self.foreign_frames = 0  # good frames of a type this board should not send (ports swapped?)
         self.rate = RateWindow()
         self.opens = 0
         self.losses = 0
@@ -124,6 +127,7 @@ class BoardReader:
             "age_ms": None if got is None else round(age * 1e3, 1),
             "opens": self.opens,
             "losses": self.losses,
+            "foreign_frames": self.foreign_frames,
             "decoder": self.decoder.stats.as_dict(),
         }
 
@@ -160,12 +164,22 @@ class BoardReader:
                 continue
             t = time.monotonic()
             for frame in self.decoder.feed(data):
+                if self.expected_types and frame.type not in self.expected_types:
+                    self._foreign(frame)
+                    continue
                 with self._lock:
                     self._latest[frame.type] = (frame, t)
                 self.rate.tick(t)
                 if self.on_frame is not None:
                     self.on_frame(frame, t)
                 self.first_frame.set()
+
+    def _foreign(self, frame: Frame) -> None:
+        self.foreign_frames += 1
+        if self.foreign_frames == 1 or self.foreign_frames % 1000 == 0:
+            what = TYPE_NAMES.get(frame.type, f"type 0x{frame.type:02x}")
+            self.error = f"{self.config.port} sends {what} frames, not {self.config.name} ones: ports swapped?"
+            log.warning("%s: %s", self.config.name, self.error)
 
     def _lost(self, why: str) -> None:
         if self.state != "lost":
