@@ -133,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         stats.sent, stats.duration_s, stats.sent / max(stats.duration_s, 1e-9), stats.overruns, stats.ended_by,
     )
     if args.stats_json:
-        args.stats_json.write_text(json.dumps({**stats.to_dict(), "links": links}, indent=2))
+        report = {**stats.to_dict(), "links": links, "command_path": cockpit.stages.summary()}
+        args.stats_json.write_text(json.dumps(report, indent=2))
     return 0
 
 

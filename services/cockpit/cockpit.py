@@ -18,6 +18,7 @@ from homie_cockpit.config import CockpitConfig
 from homie_cockpit.inputs import InputDevice, TeleopFrame
 from homie_cockpit.lease_client import LeaseError, acquire, lease_request
 from homie_cockpit.sender import PacketBuilder
+from homie_cockpit.stages import CommandStages
 from homie_cockpit.status import StateWatch, StatusLine, format_status
 from homie_common import qos
 from homie_common.keys import RobotKeys, source_instance
@@ -60,6 +61,8 @@ class Cockpit:
         self.keys = RobotKeys(cfg.robot)
         self._token = session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(cfg.source_id)))
         self.watch = StateWatch(session, self.keys)
+        self.stages = CommandStages(cfg.source_id)
+        self.watch.listeners.append(self.stages.on_state)
         self._pub = qos.COMMAND.publisher(session, self.keys.cmd)
         self.builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
         self.meter = RateMeter()
@@ -117,7 +120,9 @@ class Cockpit:
         t0 = time.monotonic()
         try:
             while loop.wait():
+                t_read_ns = time.time_ns()
                 frame = self.device.read(time.monotonic() - t0)
+                t_mapped_ns = time.time_ns()
                 if frame is None:
                     ended_by, self.input_ended = "input", True
                     break
@@ -125,8 +130,10 @@ class Cockpit:
                     if self._estop:
                         frame.estop = True
                     self.last_frame = frame
+                    seq = self.builder.seq
                     packet = self.builder.build(frame) if self.holding else None
                 if packet is not None:
+                    self.stages.sent(seq, frame.t_sample_ns or t_read_ns, t_mapped_ns, self.builder.last_t_send_ns)
                     for _ in range(cfg.copies):  # express puts: each copy is its own datagram
                         self._pub.put(packet)
                     last_ns = time.time_ns()
@@ -189,4 +196,5 @@ class Cockpit:
             "input": f"{self.device.name} ({'ended' if self.input_ended else 'running'})",
             "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
             "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
+            "command_path": self.stages.summary(),
         }

@@ -21,6 +21,7 @@ class PacketBuilder:
         self.auto = auto
         self.epoch = 0
         self.seq = 0
+        self.last_t_send_ns = 0  # the send stamp of the packet `build` returned last
         self._zero_arms = (0.0,) * 14
         self._zero_hands = (0,) * 14
         self._zero_loco = (0.0, 0.0, 0.0, profile.loco.default_height)
@@ -42,12 +43,13 @@ class PacketBuilder:
         if frame.waist_yaw is not None:
             flags |= Flag.WAIST_VALID
             waist = float(frame.waist_yaw)
+        self.last_t_send_ns = time.time_ns()
         packet = CommandPacket(
             flags=int(flags),
             source_id=self.source_id,
             lease_epoch=self.epoch,
             seq=self.seq,
-            t_send_ns=time.time_ns(),
+            t_send_ns=self.last_t_send_ns,
             loco=loco,
             arms=arms,
             hands=hands,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import zenoh
 
@@ -13,25 +14,36 @@ from homie_common.state import RobotState, rejections
 
 
 class StateWatch:
-    """Latest robot state only (RingChannel(1)): a slow display never builds a backlog.
+    """The latest robot state, parsed as it arrives (50 Hz), with its arrival time.
 
-    Polled by the sender loop and by the web page, from their own threads.
+    Read by the sender loop and by the web page from their own threads; `listeners`
+    see every state with the wall-clock time it arrived, which the command-path stage
+    figures need for the clock offset (a poll would add up to a send period to it).
     """
 
     def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
-        self._sub = session.declare_subscriber(keys.state, zenoh.handlers.RingChannel(1))
         self.latest: RobotState | None = None
         self.bad = 0
+        self.listeners: list[Callable[[RobotState, int], None]] = []
         self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(keys.state, self._on_sample)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        t_arrive = time.time_ns()
+        try:
+            state = RobotState.from_bytes(sample.payload.to_bytes())
+        except (ValueError, KeyError, TypeError):
+            with self._lock:
+                self.bad += 1
+            return
+        with self._lock:
+            self.latest = state
+            listeners = list(self.listeners)
+        for listener in listeners:
+            listener(state, t_arrive)
 
     def poll(self) -> RobotState | None:
         with self._lock:
-            sample = self._sub.try_recv()
-            if sample is not None:
-                try:
-                    self.latest = RobotState.from_bytes(sample.payload.to_bytes())
-                except (ValueError, KeyError, TypeError):
-                    self.bad += 1
             return self.latest
 
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
+from homie_common.clock import ntp_offset
 from homie_common.keys import RobotKeys
 from homie_common.state import RobotState
 
@@ -73,7 +74,7 @@ class LatencyProbe:
             return {"echoes": len(samples), "error": "fewer than 2 echoed packets: is a cockpit sending?"}
         a = np.array([[x.t_send, x.t_recv, x.t_validated, x.t_applied, x.t_state, x.t_arrive] for x in samples], dtype=np.int64)
         send, recv, valid, applied, state, arrive = a.T
-        offset = ((recv - send) + (state - arrive)) / 2
+        offset = ntp_offset(send, recv, state, arrive)
         theta = float(np.median(offset))
         one_way = (recv - send - theta) / 1e3
         rtt = ((arrive - send) - (state - recv)) / 1e3

@@ -87,6 +87,16 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         assert np.abs(first.astype(int) - second.astype(int)).mean() > 1.0, "video image did not change"
         sync_api.expect(page.locator("#videostat")).to_contain_text("fps")
         sync_api.expect(page.locator("#lease")).to_contain_text("you")
+        # The live figures: when the page painted each frame, and the command path hop by hop.
+        sync_api.expect(page.locator("#videostat")).to_contain_text("capture→shown", timeout=5000)
+        sync_api.expect(page.locator("#stages")).to_contain_text("device → PD target", timeout=5000)
+        status = page.request.get(f"http://127.0.0.1:{web_port}/status.json").json()
+        shown, path = status["video"]["shown"], status["cockpit"]["command_path"]
+        assert shown["n"] >= 5
+        assert status["video"]["glass_to_decoded_ms"] <= shown["glass_to_shown_ms"]["p95"] < 1000
+        stages = path["stages_ms"]
+        assert abs(path["clock_offset_ms"]) < 5  # one host, one clock
+        assert 0 < stages["sent_to_received"]["p50"] < stages["sample_to_applied"]["p50"] < 100
         # The script ends at 8 s: the cockpit stops sending and the robot holds.
         sync_api.expect(page.locator("#mode")).to_have_text("hold", timeout=15000)
     finally:

@@ -23,6 +23,9 @@ class TeleopFrame:
     hands: np.ndarray | None = None  # 14 rad, packet hand order
     waist_yaw: float | None = None
     estop: bool = False
+    # Wall clock (ns) of the device reading behind this frame, where the device knows it
+    # (a reader thread's sample); None: the cockpit takes the time it called read().
+    t_sample_ns: int | None = None
 
 
 class InputDevice(Protocol):

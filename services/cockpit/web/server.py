@@ -19,6 +19,7 @@ from typing import Any, Protocol
 from aiohttp import WSMsgType, web
 
 from homie_cockpit.cockpit import Cockpit
+from homie_cockpit.web.shown import ShownLog
 from homie_common.state import rejections
 
 log = logging.getLogger("homie.cockpit.web")
@@ -63,7 +64,7 @@ def robot_status(cockpit: Cockpit) -> dict | None:
     }
 
 
-def video_status(video: FrameSource | None) -> dict:
+def video_status(video: FrameSource | None, shown: ShownLog | None = None) -> dict:
     if video is None:
         return {"available": False, "reason": "no video receiver (homie-video not installed)"}
     f = video.latest()
@@ -80,6 +81,7 @@ def video_status(video: FrameSource | None) -> dict:
         "width": f.width,
         "height": f.height,
         "corrupt": video.corrupt,
+        "shown": shown.summary() if shown is not None else {"n": 0},
     }
 
 
@@ -91,6 +93,7 @@ class WebCockpit:
         self._started = threading.Event()
         self._error: BaseException | None = None
         self._runner: web.AppRunner | None = None
+        self.shown = ShownLog()
 
     def _app(self) -> web.Application:
         app = web.Application()
@@ -147,7 +150,7 @@ class WebCockpit:
             raise web.HTTPNotFound() from None
 
     def status(self) -> dict:
-        return {"cockpit": self.cockpit.snapshot(), "robot": robot_status(self.cockpit), "video": video_status(self.video)}
+        return {"cockpit": self.cockpit.snapshot(), "robot": robot_status(self.cockpit), "video": video_status(self.video, self.shown)}
 
     async def _status_json(self, _req: web.Request) -> web.Response:
         return web.json_response(self.status())
@@ -174,14 +177,21 @@ class WebCockpit:
             f = self.video.latest() if self.video is not None else None
             if f is not None and f.seq != last_seq and (time.time_ns() - f.t_decoded_ns) < NO_VIDEO_AFTER_S * 1e9:
                 last_seq = f.seq
+                # Which frame the next binary message is, so the page can say when it showed it.
+                await ws.send_str(json.dumps({"type": "frame", "seq": f.seq}))
                 await ws.send_bytes(f.jpeg)
+                self.shown.pushed(f.seq, f.t_capture_ns, f.t_received_ns, time.time_ns())
             await asyncio.sleep(0.01)
 
     async def _action(self, ws: web.WebSocketResponse, text: str) -> None:
         try:
-            action = json.loads(text).get("action")
+            msg = json.loads(text)
+            action = msg.get("action")
         except (json.JSONDecodeError, AttributeError):
-            action = None
+            msg, action = {}, None
+        if action == "shown":  # a report, not a control action: no reply
+            self.shown.shown(msg.get("seq"), msg.get("t_shown_ms"))
+            return
         c = self.cockpit
         calls = {
             "take": lambda: c.take_control(wait_s=2.0),

@@ -4,6 +4,7 @@ const $ = (id) => document.getElementById(id);
 let ws = null;
 let lastFrameAt = 0;
 let frameUrl = null;
+let nextFrameSeq = null;  // the server names each frame just before sending it
 const NO_VIDEO_MS = 1000;
 
 function fmt(v, digits = 2, unit = "") {
@@ -32,10 +33,27 @@ function showStatus(s) {
   $("arms").textContent = c.arms ? c.arms.map((x) => x.toFixed(2)).join(" ") : "-";
   $("rate").textContent = `${fmt(c.rate_hz, 1)} Hz (${c.sent} sent)`;
   $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}`;
+  const sh = v.shown && v.shown.n ? `, capture→shown p50 ${fmt(v.shown.glass_to_shown_ms.p50, 1)} / p95 ${fmt(v.shown.glass_to_shown_ms.p95, 1)} ms` : "";
   $("videostat").textContent = v.available ?
-    `${fmt(v.fps, 1)} fps, capture→decoded ${fmt(v.glass_to_decoded_ms, 1)} ms, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
+    `${fmt(v.fps, 1)} fps, capture→decoded ${fmt(v.glass_to_decoded_ms, 1)} ms${sh}, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
     (v.reason || "no video");
+  showStages(c.command_path);
   if (!v.available) setNoVideo(v.reason || "No video");
+}
+
+const STAGE_NAMES = {
+  sample_to_mapped: "device → mapped", mapped_to_sent: "mapped → sent", sent_to_received: "sent → robot",
+  received_to_validated: "received → validated", validated_to_applied: "validated → PD target",
+  sample_to_applied: "device → PD target",
+};
+
+function showStages(cp) {
+  const body = $("stages");
+  if (!cp || !cp.n) { body.textContent = "-"; return; }
+  const rows = Object.entries(cp.stages_ms).map(([k, v]) =>
+    `<tr><td>${STAGE_NAMES[k] || k}</td><td>${fmt(v.p50)}</td><td>${fmt(v.p99)}</td></tr>`).join("");
+  body.innerHTML = `<table><tr><th></th><th>p50 ms</th><th>p99 ms</th></tr>${rows}</table>` +
+    `<small>${cp.n} packets, clock offset ${fmt(cp.clock_offset_ms, 3)} ms</small>`;
 }
 
 function setNoVideo(text) {
@@ -45,10 +63,18 @@ function setNoVideo(text) {
   nv.textContent = `No video${text && text !== "No video" ? ": " + text : ""}`;
 }
 
-function showFrame(blob) {
+function reportShown(seq) {
+  // The first animation frame after decoding is when the picture reached the screen.
+  requestAnimationFrame(() => {
+    if (ws && ws.readyState === WebSocket.OPEN && seq !== null)
+      ws.send(JSON.stringify({ action: "shown", seq, t_shown_ms: performance.timeOrigin + performance.now() }));
+  });
+}
+
+function showFrame(blob, seq) {
   const url = URL.createObjectURL(blob);
   const img = $("video");
-  img.onload = () => { if (frameUrl) URL.revokeObjectURL(frameUrl); frameUrl = url; };
+  img.onload = () => { if (frameUrl) URL.revokeObjectURL(frameUrl); frameUrl = url; reportShown(seq); };
   img.src = url;
   img.hidden = false;
   $("novideo").hidden = true;
@@ -62,9 +88,11 @@ function connect() {
     if (typeof ev.data === "string") {
       const msg = JSON.parse(ev.data);
       if (msg.type === "status") showStatus(msg);
+      else if (msg.type === "frame") nextFrameSeq = msg.seq;
       else if (msg.type === "result") $("result").textContent = `${msg.action}: ${msg.ok ? "ok" : "refused"}${msg.reason ? " — " + msg.reason : ""}`;
     } else {
-      showFrame(ev.data);
+      showFrame(ev.data, nextFrameSeq);
+      nextFrameSeq = null;
     }
   };
   ws.onclose = () => {

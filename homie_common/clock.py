@@ -1,0 +1,36 @@
+"""The clock offset between a sender and the robot, from the robot's own echoes.
+
+A state message echoes the last accepted packet's send time (sender's clock) and its
+receive time (robot's), and is itself stamped by the robot and timed on arrival here:
+an NTP exchange. Half the difference of the two one-way legs is the offset (robot clock
+minus ours), exact when the path is symmetric; the median over many echoes is robust
+to the one that waited in a queue.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+
+def ntp_offset(t_send, t_recv, t_state, t_arrive):
+    """Robot clock minus ours, per echo (scalars or numpy arrays, any one unit)."""
+    return ((t_recv - t_send) + (t_state - t_arrive)) / 2
+
+
+class OffsetEstimator:
+    """Median of the last `window` per-echo offsets (ns)."""
+
+    def __init__(self, window: int = 250) -> None:
+        self._offsets: deque[float] = deque(maxlen=window)
+
+    def add(self, t_send: int, t_recv: int, t_state: int, t_arrive: int) -> None:
+        self._offsets.append(ntp_offset(t_send, t_recv, t_state, t_arrive))
+
+    def __len__(self) -> int:
+        return len(self._offsets)
+
+    @property
+    def offset_ns(self) -> float:
+        return float(np.median(self._offsets)) if self._offsets else 0.0
