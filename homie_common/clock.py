@@ -20,17 +20,24 @@ def ntp_offset(t_send, t_recv, t_state, t_arrive):
 
 
 class OffsetEstimator:
-    """Median of the last `window` per-echo offsets (ns)."""
+    """Median of the last `window` per-echo offsets (ns), recomputed every `refresh` echoes:
+    clocks drift by microseconds per second, and the median is the costly part."""
 
-    def __init__(self, window: int = 250) -> None:
+    def __init__(self, window: int = 250, refresh: int = 10) -> None:
         self._offsets: deque[float] = deque(maxlen=window)
+        self._refresh = refresh
+        self._added = 0
+        self._median = 0.0
 
     def add(self, t_send: int, t_recv: int, t_state: int, t_arrive: int) -> None:
         self._offsets.append(ntp_offset(t_send, t_recv, t_state, t_arrive))
+        self._added += 1
+        if self._added <= self._refresh or self._added % self._refresh == 0:
+            self._median = float(np.median(self._offsets))
 
     def __len__(self) -> int:
         return len(self._offsets)
 
     @property
     def offset_ns(self) -> float:
-        return float(np.median(self._offsets)) if self._offsets else 0.0
+        return self._median
