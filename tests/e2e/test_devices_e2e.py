@@ -8,6 +8,7 @@ SDK and pyserial and publishes packets over Zenoh, and the robot's state is read
 from __future__ import annotations
 
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -81,3 +82,62 @@ def test_emulated_exoskeleton_gloves_and_pedals_drive_the_simulated_robot(tmp_pa
             cp.stop()
         rec.close()
         robot_proc.stop()
+
+
+# Arms wave and both hands open and close, all the time, so a held group stands out.
+MOVING = """\
+0    left_arm=0,0,0,0,0,0,0 right_arm=0,0,0,0,0,0,0 left_glove=0 right_glove=0 pedals=0,0,0
+1    left_arm=-0.4,0.3,0,0.6,0,0,0 right_arm=-0.4,-0.3,0,0.6,0,0,0 left_glove=1 right_glove=1
+2    left_arm=0,0,0,0,0,0,0 right_arm=0,0,0,0,0,0,0 left_glove=0 right_glove=0
+2
+loop
+"""
+
+
+def test_unplugged_gloves_and_pedals_make_the_robot_hold_hands_while_the_arms_go_on(tmp_path, port, g1):
+    """Boards gone: their groups' VALID bits clear, the robot holds the hands; back: they follow again."""
+    from homie_cockpit.devices.rig import motion
+    from homie_cockpit.devices.rig.cli import write_rig_files
+    from homie_cockpit.devices.rig.emulated import EmulatedRig, EmulatedRigConfig
+
+    rig = EmulatedRig(motion.parse(MOVING), EmulatedRigConfig(link_dir=str(tmp_path / "dev"))).start()
+    rig_file = tmp_path / "rig.toml"
+    write_rig_files(rig, rig_file, tmp_path / "calibration")
+    robot_proc = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    cp = None
+    hands, arms = g1.hand_idx, g1.arm_idx
+    try:
+        rec.wait_ready(robot_proc)
+        cp = cockpit(port, tmp_path / "cockpit.log", "--input", "rig", str(rig_file))
+        assert rec.wait_for(lambda s: s.mode == "teleop", timeout=20), cp.output()
+
+        def spread(seconds: float, idx) -> float:
+            """How far the commanded targets of `idx` moved over the next `seconds`."""
+            t_end = rec.latest().t_ns + seconds * 1e9
+            rec.wait_for(lambda s: s.t_ns >= t_end, timeout=seconds + 5)
+            window = np.array([s.q_target[idx] for s in rec.snapshot() if t_end - seconds * 1e9 <= s.t_ns <= t_end])
+            assert len(window) >= 20
+            return float((window.max(axis=0) - window.min(axis=0)).max())
+
+        assert spread(1.5, hands) > 0.5 and spread(1.5, arms) > 0.3  # everything follows the operator
+
+        rig.stop_boards()  # both gloves and the pedal box unplugged
+        time.sleep(1.0)  # the 3 rad/s slew limit may still be carrying the hands to their last target
+        assert spread(1.5, hands) < 1e-4, "the robot should hold the hands while the gloves are gone"
+        assert spread(1.5, arms) > 0.3, "the arms should go on following the exoskeleton"
+        latest = rec.latest()
+        assert latest.mode == "teleop" and sum(latest.counters["rejected"].values()) == 0
+
+        rig.start_boards()  # plugged back in: the cockpit reopens them by their stable names
+        time.sleep(1.5)
+        assert spread(1.5, hands) > 0.5
+        assert "glove lost" in cp.output() or "lost:" in cp.output()
+    finally:
+        if cp is not None:
+            if cp.p.poll() is None:
+                cp.terminate_and_time(signal.SIGTERM)
+            cp.stop()
+        rec.close()
+        robot_proc.stop()
+        rig.stop()
