@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from importlib import resources
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import torch
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.loco.evaluate import run_episode
 from homie_robot.loco.runner import LocoRunner
-from homie_robot.loco.train import cli
+from homie_robot.loco.train import cli, publish
 from homie_robot.loco.train.config import from_dict, load_config
 from homie_robot.loco.train.trainer import Trainer
 
@@ -79,9 +80,15 @@ def test_unknown_config_key_is_an_error():
         from_dict({"rewards": {"scales": {"track_vz": 1.0}}})
 
 
-def test_cli_trains_exports_and_the_runner_walks_with_it(tmp_path, g1):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tiny") / "run"
     assert cli.main(["--config", str(TINY), "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_cli_trains_exports_and_the_runner_walks_with_it(tiny_run, g1):
+    out = tiny_run
     for name in ("state.pt", "metrics.csv", "policy_last.pt", "policy_last.toml", "learning_curves.png"):
         assert (out / name).is_file(), name
     rows = (out / "metrics.csv").read_text().splitlines()
@@ -93,3 +100,14 @@ def test_cli_trains_exports_and_the_runner_walks_with_it(tmp_path, g1):
     assert runner.profile.name == "policy_last" and runner.profile.obs_size == 456
     r = run_episode(runner, MujocoBackend(g1, harness=False), lambda t: np.array([0, 0, 0, 0.74]), None, 0.2)
     assert r.living_time_s > 0 and np.isfinite(r.height_error)
+
+
+def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path):
+    dest = tmp_path / "ckpt"
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
+    for name in ("policy.pt", "policy.toml", "eval.json", "resume/learner.pt", "resume/envs.pt"):
+        assert (dest / name).is_file(), name
+    ev = json.loads((dest / "eval.json").read_text())
+    assert ev["summary"]["episodes"] == 2 and ev["training"]["stage_a"] is False
+    t = Trainer.resume(dest / "resume", tmp_path / "again")
+    assert t.iteration == ev["training"]["iteration"]

@@ -115,9 +115,12 @@ class VecEnv:
         d = mujoco.MjData(self.model)
         mujoco.mj_resetData(self.model, d)
         mujoco.mj_getState(self.model, d, self._home, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        self.ctrl = np.zeros((n, 1, self.model.nu))
+        self.ctrl = np.zeros((n, cfg.sim.decimation, self.model.nu))  # held over the physics steps
         self.warm = np.zeros((n, nv))
         self.finished: list[tuple[float, int]] = []  # (return, length) of episodes that ended
+        self.models = [self.pool.models[0]] * n  # each env's randomized model, kept current by reset
+        self._out_state = np.zeros((n, cfg.sim.decimation, lay.nstate))
+        self._out_sens = np.zeros((n, cfg.sim.decimation, self.model.nsensordata))
         self.reset(np.arange(n))
         self.last_clean = np.zeros((n, fs), dtype=np.float32)
         self._obs_now()
@@ -135,6 +138,8 @@ class VecEnv:
         rng, ec, lay = self.rng, self.cfg.env, self.lay
         k = envs.size
         self.model_idx[envs] = rng.integers(len(self.pool), size=k)
+        for i in envs:
+            self.models[i] = self.pool.models[self.model_idx[i]]
         st = np.tile(self._home, (k, 1))
         qpos = st[:, lay.qpos_adr:lay.qpos_adr + self.nq]
         qvel = st[:, lay.qvel_adr:lay.qvel_adr + self.nv]
@@ -165,6 +170,7 @@ class VecEnv:
     def load_state_dict(self, s: dict) -> None:
         for k in STATE_KEYS:
             getattr(self, k)[...] = s[k]
+        self.models = [self.pool.models[i] for i in self.model_idx]
         c = self.curriculum
         c.start[...], c.goal[...], c.phase[...] = s["cur_start"], s["cur_goal"], s["cur_phase"]
         c.ratio = float(np.asarray(s["cur_ratio"]).reshape(-1)[0])
@@ -213,7 +219,7 @@ class VecEnv:
         target = np.tile(self.q_default, (self.n, 1))
         target[:, lay.leg_idx] = self.leg_default + p.action_scale * a
         target[:, lay.upper_idx] = self.curriculum.step(rng)
-        self.ctrl[:, 0, lay.act] = target
+        self.ctrl[:, :, lay.act] = target[:, None, :]
         q_before, dq_before = self.qpos()[:, lay.joint_qadr].copy(), self.qvel()[:, lay.joint_vadr].copy()
         self.dq_prev[:] = dq_before
         rc = cfg.randomization
@@ -221,9 +227,10 @@ class VecEnv:
             push = np.flatnonzero((self.t > 0) & (self.t % self.push_every == 0))
             if push.size:
                 self.qvel()[push, 0:2] += rng.uniform(-rc.push_vel, rc.push_vel, size=(push.size, 2))
-        models = [self.pool.models[i] for i in self.model_idx]
-        states, sens = self.runner.rollout(models, self.datas, self.phys, self.ctrl, nstep=cfg.sim.decimation,
-                                           initial_warmstart=self.warm)
+        # shapes are fixed and checked once here, so the per-call checks and allocations are skipped
+        states, sens = self.runner.rollout(self.models, self.datas, self.phys, self.ctrl, nstep=cfg.sim.decimation,
+                                           initial_warmstart=self.warm, state=self._out_state,
+                                           sensordata=self._out_sens, skip_checks=True)
         self.phys[:] = states[:, -1]
         sd = sens[:, -1]
         self.t += 1

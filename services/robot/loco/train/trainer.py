@@ -40,6 +40,31 @@ def _torch_to_np(d: dict) -> dict:
     return {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in d.items()}
 
 
+LEARNER_KEYS = ("model", "optimizer")
+
+
+def save_state(state: dict, path: Path) -> None:
+    """One file (`state.pt`), or a folder of two (`learner.pt`: networks and optimizer; `envs.pt`:
+    the rest) so that each stays under a repository's file-size limit."""
+    path = Path(path)
+    if path.suffix == ".pt":
+        tmp = path.with_suffix(".tmp")
+        torch.save(state, tmp)
+        tmp.replace(path)
+        return
+    path.mkdir(parents=True, exist_ok=True)
+    torch.save({k: state[k] for k in LEARNER_KEYS}, path / "learner.pt")
+    torch.save({k: v for k, v in state.items() if k not in LEARNER_KEYS}, path / "envs.pt")
+
+
+def load_state(path: Path) -> dict:
+    path = Path(path)
+    load = lambda p: torch.load(p, map_location="cpu", weights_only=True)  # noqa: E731
+    if path.is_dir():
+        return {**load(path / "envs.pt"), **load(path / "learner.pt")}
+    return load(path)
+
+
 @dataclass
 class Timing:
     collect_s: float = 0.0
@@ -89,13 +114,11 @@ class Trainer:
         }
 
     def save(self, path: Path) -> None:
-        tmp = path.with_suffix(".tmp")
-        torch.save(self.state_dict(), tmp)
-        tmp.replace(path)
+        save_state(self.state_dict(), path)
 
     @classmethod
     def resume(cls, path: Path, out_dir: Path | None = None, overrides: TrainConfig | None = None) -> "Trainer":
-        s = torch.load(path, map_location="cpu", weights_only=True)
+        s = load_state(path)
         cfg = overrides or from_dict(json.loads(s["config"]))
         t = cls(cfg, Path(out_dir or cfg.run.out_dir))
         t.load_state_dict(s)

@@ -1,0 +1,76 @@
+"""Copy a run's policy into the repository when eval-loco scores it better than the one there.
+
+    python -m homie_robot.loco.train.publish --run runs/g1 --dest services/robot/loco/checkpoints/homie_mj_g1
+
+Scores `policy_last.pt` with eval-loco (the paper's protocol, random upper-body poses), and
+if it beats the published one (survival, then living time, then height error) copies the
+policy, its profile, the eval JSON and plot. The resume state is always refreshed, split
+in two files so each stays under 10 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from homie_robot.loco import eval_cli
+
+from .trainer import load_state, save_state
+
+STAGE_A = {"survival": 0.95, "height_error": 0.04}
+STAGE_B = {"vx_error": 0.2, "yaw_error": 0.45}
+
+
+def score(summary: dict) -> tuple[float, float, float]:
+    return (summary["survival"], summary["living_time_s"]["mean"], -summary["height_error"]["mean"])
+
+
+def stages(summary: dict) -> dict[str, bool]:
+    a = summary["survival"] >= STAGE_A["survival"] and summary["height_error"]["mean"] <= STAGE_A["height_error"]
+    b = a and summary["vx_error"]["mean"] <= STAGE_B["vx_error"] and summary["yaw_error"]["mean"] <= STAGE_B["yaw_error"]
+    return {"stage_a": a, "stage_b": b}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m homie_robot.loco.train.publish", description=__doc__.split("\n")[0])
+    ap.add_argument("--run", type=Path, required=True)
+    ap.add_argument("--dest", type=Path, required=True)
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    a.dest.mkdir(parents=True, exist_ok=True)
+    state = load_state(a.run / "state.pt")
+    staging = a.run / "publish"
+    staging.mkdir(exist_ok=True)
+    # export-time snapshot: copy first so the trainer can overwrite policy_last meanwhile
+    for ext in (".pt", ".toml"):
+        shutil.copyfile(a.run / f"policy_last{ext}", staging / f"policy{ext}")
+    rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(a.seed),
+                        "--json", str(staging / "eval.json"), "--plot", str(staging / "eval.png")])
+    if rc != 0:
+        return rc
+    new = json.loads((staging / "eval.json").read_text())
+    new["training"] = {"iteration": int(state["iteration"]), "env_steps": int(state["env_steps"]),
+                       **stages(new["summary"])}
+    (staging / "eval.json").write_text(json.dumps(new, indent=2))
+    old_path = a.dest / "eval.json"
+    better = not old_path.is_file() or score(new["summary"]) > score(json.loads(old_path.read_text())["summary"])
+    if better:
+        for name in ("policy.pt", "policy.toml", "eval.json", "eval.png"):
+            shutil.copyfile(staging / name, a.dest / name)
+    for name in ("metrics.csv", "learning_curves.png"):
+        if (a.run / name).is_file():
+            shutil.copyfile(a.run / name, a.dest / name)
+    save_state(state, a.dest / "resume")
+    s = new["summary"]
+    print(f"iteration {state['iteration']}, {state['env_steps']} env steps: survival {s['survival']:.2f}, "
+          f"height error {s['height_error']['mean']:.3f} m, vx error {s['vx_error']['mean']:.3f}, "
+          f"yaw error {s['yaw_error']['mean']:.3f}; {'published' if better else 'kept the published one'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
