@@ -18,7 +18,8 @@ from homie_cockpit.devices.pedals.sensor import PedalSensor
 from homie_cockpit.devices.rig import cli as rig_cli
 
 YAW = np.isin(np.arange(N_CHANNELS), YAW_CHANNELS)
-HAND_POSES = {"open": np.zeros(N_CHANNELS), "fist": np.where(YAW, 0.0, 1.0), "spread": np.where(YAW, 1.0, 0.0)}
+HAND_POSES = {"open": np.zeros(N_CHANNELS), "fist": np.where(YAW, 0.0, 1.0), "spread": np.where(YAW, 1.0, 0.0),
+              "half": np.where(YAW, 0.0, 0.5)}
 
 
 def test_calibrate_gloves_walks_both_hands_through_the_poses(tmp_path, capsys):
@@ -40,15 +41,17 @@ def test_calibrate_gloves_walks_both_hands_through_the_poses(tmp_path, capsys):
     try:
         paths = emu.paths()
         rc = rig_cli.main_calibrate_gloves(["--left", paths["left"], "--right", paths["right"], "--left-serial", "L1",
-                                            "--right-serial", "R1", "--dir", str(tmp_path)], prompt=operator)
+                                            "--right-serial", "R1", "--dir", str(tmp_path), "--fit-curve"], prompt=operator)
     finally:
         emu.stop()
     assert rc == 0, capsys.readouterr().err
-    assert len(prompts) == 6 and "fist" in prompts[1] and "spread" in prompts[5]
+    assert len(prompts) == 8 and "fist" in prompts[1] and "half" in prompts[7]
     for side, key in (("left", "L1"), ("right", "R1")):
         c = gcal.load(tmp_path / f"glove-{side}-{key}.json")
         assert c.side == side
         assert np.allclose([ch.r_close for ch in c.channels], sensors[side].r_close, atol=1)
+        fitted = [ch.kappa for i, ch in enumerate(c.channels) if i not in YAW_CHANNELS]
+        assert np.allclose(fitted, sensors[side].kappa, atol=0.1)  # the emulated sensors' own law
     assert "saved" in capsys.readouterr().out
 
 

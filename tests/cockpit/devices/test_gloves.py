@@ -69,6 +69,22 @@ def test_solve_recovers_each_channels_open_and_closed_readings():
     assert any(o > cl for o, cl in zip(sensor.r_open, sensor.r_close))  # some sensors read the other way round
 
 
+def test_a_half_bent_pose_fits_each_channels_curve():
+    import dataclasses
+
+    sensor = dataclasses.replace(GloveSensor.default("left", seed=3), kappa=2.4, noise_counts=0.0)
+    readings = pose_readings(sensor)
+    half = np.full(N_CHANNELS, 0.5)
+    half[list(YAW_CHANNELS)] = 0.0
+    readings["half"] = np.array(sensor.counts(half))
+    c = cal.solve("left", "k", readings)
+    for i, ch in enumerate(c.channels):
+        assert ch.kappa == pytest.approx(1.5 if i in YAW_CHANNELS else 2.4, abs=0.05), ch.name
+    wrong = dict(readings, half=readings["open"].copy())  # "half" held with the hand open
+    with pytest.raises(cal.GloveCalibrationError, match="half-bent pose"):
+        cal.solve("left", "k", wrong)
+
+
 def test_a_channel_that_did_not_move_is_refused_by_name():
     sensor = GloveSensor.default("right", seed=1)
     readings = pose_readings(sensor)

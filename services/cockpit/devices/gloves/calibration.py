@@ -4,7 +4,9 @@ Three poses, because a yaw channel does not move in a fist (DEVICES.md §4.3):
 
 1. `open`: hand flat, fingers together, thumb alongside the index: every channel's r_open;
 2. `fist`: a tight fist with the thumb over the fingers: r_close of every tip and pad;
-3. `spread`: hand flat, fingers spread wide, thumb out: r_close of every yaw.
+3. `spread`: hand flat, fingers spread wide, thumb out: r_close of every yaw;
+4. optionally `half`: every joint bent half way, which fits the curve's bend κ per tip
+   and pad channel (DEVICES.md §4.3); without it κ keeps its default.
 
 A channel that moved less than `min_span` counts between its poses is refused by name (a
 sensor unplugged, or a pose not held). The file is a versioned JSON per glove, keyed by
@@ -26,7 +28,7 @@ import numpy as np
 
 from homie_cockpit.devices.dynamixel.calibration import calibration_dir
 from homie_cockpit.devices.gloves.channels import CHANNEL_NAMES, CHANNELS, N_CHANNELS, YAW_CHANNELS
-from homie_cockpit.devices.gloves.curve import DEFAULT_KAPPA, ChannelCurve
+from homie_cockpit.devices.gloves.curve import DEFAULT_KAPPA, ChannelCurve, fit_kappa
 
 FORMAT = "homie-glove-calibration"
 VERSION = 1
@@ -49,6 +51,10 @@ POSE_FIST = GlovePose("fist", "a tight fist, thumb folded over the fingers",
                       tuple(i for i in range(N_CHANNELS) if i not in YAW_CHANNELS))
 POSE_SPREAD = GlovePose("spread", "hand flat, fingers spread as wide as they go, thumb stretched out", YAW_CHANNELS)
 POSES = (POSE_OPEN, POSE_FIST, POSE_SPREAD)
+# Optional: the curve's bend κ per tip and pad channel, from every joint at half its range.
+POSE_HALF = GlovePose("half", "every finger joint bent half way (tips and pads at half of a fist: a jig helps), "
+                      "fingers together", POSE_FIST.channels)
+HALF_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -102,7 +108,10 @@ class GloveCalibration:
 
 def solve(side: str, serial: str, readings: dict[str, np.ndarray], min_span: float = 100.0,
           kappa: float = DEFAULT_KAPPA) -> GloveCalibration:
-    """A calibration from the median readings of each pose (`readings[pose name]`, 15 counts)."""
+    """A calibration from the median readings of each pose (`readings[pose name]`, 15 counts).
+
+    With a `half` reading too, κ is fitted per tip and pad channel (the yaws keep `kappa`).
+    """
     r_open = np.asarray(readings[POSE_OPEN.name], float)
     r_close = r_open.copy()
     for pose in POSES[1:]:
@@ -114,7 +123,21 @@ def solve(side: str, serial: str, readings: dict[str, np.ndarray], min_span: flo
         raise GloveCalibrationError(
             f"{side} glove: these channels moved less than {min_span:g} counts between their poses: "
             + ", ".join(weak) + ". Check the sensors and hold each pose fully.")
-    chans = tuple(ChannelCalibration(n, float(o), float(c), kappa) for n, o, c in zip(CHANNEL_NAMES, r_open, r_close))
+    kappas = np.full(N_CHANNELS, float(kappa))
+    if POSE_HALF.name in readings:
+        half = np.asarray(readings[POSE_HALF.name], float)
+        bad = []
+        for i in POSE_HALF.channels:
+            t_mid = (half[i] - r_open[i]) / (r_close[i] - r_open[i])
+            try:
+                kappas[i] = fit_kappa(float(t_mid), HALF_FRACTION)
+            except ValueError:
+                bad.append(CHANNEL_NAMES[i])
+        if bad:
+            raise GloveCalibrationError(f"{side} glove: the half-bent pose did not lie between open and fist for "
+                                        + ", ".join(bad))
+    chans = tuple(ChannelCalibration(n, float(o), float(c), float(k))
+                  for n, o, c, k in zip(CHANNEL_NAMES, r_open, r_close, kappas))
     return GloveCalibration(side, serial, chans, datetime.now(UTC).isoformat(timespec="seconds"))
 
 

@@ -175,9 +175,11 @@ def main_calibrate_gloves(argv: Sequence[str] | None = None, prompt=input) -> in
     p.add_argument("--right-serial", help="calibration key of the right glove")
     p.add_argument("--baud", type=int, default=DEFAULT_BAUD)
     p.add_argument("--dir", help="calibration folder (default ~/.config/homie/calibration)")
+    p.add_argument("--fit-curve", action="store_true", help="a fourth pose, every joint half bent, fits the curve per channel")
     a = p.parse_args(argv)
     from homie_cockpit.devices.rig.config import RigConfigError, device_key
 
+    poses = (*glove_cal.POSES, glove_cal.POSE_HALF) if a.fit_curve else glove_cal.POSES
     sides = [(s, port, key) for s, port, key in (("left", a.left, a.left_serial), ("right", a.right, a.right_serial)) if port]
     if not sides:
         print("give --left and/or --right", file=sys.stderr)
@@ -191,14 +193,15 @@ def main_calibrate_gloves(argv: Sequence[str] | None = None, prompt=input) -> in
                 got = r.latest(FRAME_TYPES[side])
                 return None if got is None else (np.asarray(got[0].values, float), got[1])
 
-            cal, path = glove_cal.calibrate(side, serial, sample, wait=lambda msg: prompt(msg + " "), directory=a.dir)
+            cal, path = glove_cal.calibrate(side, serial, sample, wait=lambda msg: prompt(msg + " "), poses=poses,
+                                            directory=a.dir)
         except (glove_cal.GloveCalibrationError, RigConfigError) as e:
             print(f"calibration failed: {e}", file=sys.stderr)
             return 1
         finally:
             reader.stop()
         for c in cal.channels:
-            print(f"  {side:5s} {c.name:12s} open {c.r_open:6.0f}  closed {c.r_close:6.0f}")
+            print(f"  {side:5s} {c.name:12s} open {c.r_open:6.0f}  closed {c.r_close:6.0f}  kappa {c.kappa:+.2f}")
         print(f"saved {path}")
     return 0
 
