@@ -6,6 +6,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from homie_cockpit.devices.boards.emulator import BoardEmulator, BoardSpec
 from homie_cockpit.devices.boards.framing import TYPE_PEDALS
@@ -145,3 +147,18 @@ def test_the_pedal_box_on_a_pty_drives_the_command_and_toggles(g1):
     finally:
         pedals.close()
         emu.stop()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(30, 300), st.booleans(), st.booleans()), min_size=1, max_size=25))
+def test_toggles_count_exactly_the_clean_presses_made_with_the_pedal_released(segments):
+    """Segments of steady levels (each longer than the debounce): (ms, button down, speed pedal down)."""
+    box = Box().hold(0.1)
+    expected, before = 0, False
+    for ms, button, pedal_down in segments:
+        box.hold(ms / 1000, counts(speed=0.5 if pedal_down else 0.0), (0, int(button)))
+        if button and not before and not pedal_down:
+            expected += 1
+        before = button
+    assert box.s.toggles == expected
+    assert box.s.s_dir == (-1) ** expected and box.s.s_turn == 1
