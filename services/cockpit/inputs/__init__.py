@@ -6,6 +6,7 @@ chosen with `homie-cockpit --input NAME [ARG]`. A new device is one module and o
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable, Protocol
 
@@ -26,6 +27,11 @@ class TeleopFrame:
     # Wall clock (ns) of the device reading behind this frame, where the device knows it
     # (a reader thread's sample); None: the cockpit takes the time it called read().
     t_sample_ns: int | None = None
+
+
+def wall_ns_from_monotonic(t_mono: float) -> int:
+    """A reader thread's time.monotonic() stamp on the wall clock that packets carry."""
+    return time.time_ns() - int((time.monotonic() - t_mono) * 1e9)
 
 
 class InputDevice(Protocol):

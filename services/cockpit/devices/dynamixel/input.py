@@ -13,7 +13,7 @@ import os
 from homie_cockpit.devices.dynamixel import calibration as cal
 from homie_cockpit.devices.dynamixel.errors import ExoError
 from homie_cockpit.devices.dynamixel.exo import ExoArms, ExoConfig
-from homie_cockpit.inputs import InputError, TeleopFrame
+from homie_cockpit.inputs import InputError, TeleopFrame, wall_ns_from_monotonic
 
 from homie_common.profiles import RobotProfile
 
@@ -35,7 +35,9 @@ class ExoInput:
 
     def read(self, t: float) -> TeleopFrame | None:
         r = self.arms.read()
-        return TeleopFrame(arms=r.q.copy() if r is not None and r.valid else None)
+        if r is None or not r.valid:
+            return TeleopFrame()
+        return TeleopFrame(arms=r.q.copy(), t_sample_ns=wall_ns_from_monotonic(r.t))
 
     def close(self) -> None:
         self.arms.close()

@@ -19,7 +19,7 @@ from homie_cockpit.devices.dynamixel.exo import ExoArms
 from homie_cockpit.devices.gloves.gloves import Gloves
 from homie_cockpit.devices.gloves.retarget import HandProfile
 from homie_cockpit.devices.pedals.pedals import Pedals
-from homie_cockpit.inputs import InputError, TeleopFrame
+from homie_cockpit.inputs import InputError, TeleopFrame, wall_ns_from_monotonic
 from homie_common.profiles import RobotProfile
 
 log = logging.getLogger("homie.cockpit.rig")
@@ -69,6 +69,7 @@ class RigInput:
             r = self.exo.read()
             if r is not None and r.valid:
                 frame.arms = r.q.copy()
+                frame.t_sample_ns = wall_ns_from_monotonic(r.t)  # the arms: the latency that matters most
         if self.gloves is not None:
             left, right = self.gloves.read()
             if left is not None and right is not None and left.valid and right.valid:
