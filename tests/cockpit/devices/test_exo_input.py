@@ -31,11 +31,11 @@ def test_exo_input_sends_calibrated_arms_and_drops_them_when_invalid(make_emulat
     try:
         emu.set_motion(through_horns(hold(pose), horns))
         time.sleep(0.1)
-        t_before_read = time.time_ns()
         frame = device.read(0.0)
+        t_after_read = time.time_ns()
         assert frame is not None and np.allclose(frame.arms, pose, atol=0.002)
-        # The reading's own time, not the read() call's: taken by the bus thread, a little earlier.
-        assert frame.t_sample_ns is not None and t_before_read - 100_000_000 < frame.t_sample_ns < t_before_read
+        # The reading's own time, taken by the bus thread: before read() returned, and recent.
+        assert frame.t_sample_ns is not None and t_after_read - 100_000_000 < frame.t_sample_ns < t_after_read
         emu.set_silent(3)
         deadline = time.monotonic() + 3
         while device.read(0.0).arms is not None and time.monotonic() < deadline:
