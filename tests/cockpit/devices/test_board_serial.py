@@ -79,9 +79,11 @@ def test_flipped_bits_and_garbage_are_dropped_counted_and_never_passed_on(boards
     s = r.decoder.stats
     assert all(matches(fr.values) for fr in seen), "a corrupted frame reached the host"
     assert s.lost >= 10 and sum(s.dropped.values()) >= 5 and s.garbage_bytes > 0
-    # Every 7th frame is flipped: the frames lost are about a seventh of all sent.
+    # Every 7th frame is flipped: the frames lost are a seventh of all sent, plus any the pty
+    # had no room for while this busy machine kept the reader waiting.
     total = s.frames + s.lost
-    assert abs(s.lost - total / 7) <= 3, s.as_dict()
+    overflows = emu.board("glove").overflows
+    assert total / 7 - 3 <= s.lost <= total / 7 + 3 + 2 * overflows, (s.as_dict(), overflows)
 
 
 def test_a_board_that_disappears_is_lost_then_reopened_when_it_returns(boards, readers, tmp_path):

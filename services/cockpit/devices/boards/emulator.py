@@ -85,7 +85,8 @@ class _Board:
 
     def write(self, data: bytes) -> None:
         try:
-            os.write(self.master, data)
+            if os.write(self.master, data) < len(data):
+                self.overflows += 1  # the rest did not fit: the host sees a cut frame
         except (BlockingIOError, OSError):
             self.overflows += 1  # nobody reading and the pty's buffer full: a UART drops them too
 
