@@ -1,0 +1,40 @@
+"""The training env agrees with the runner: HOMIE's released checkpoint walks in it.
+
+If the env's observation layout, scales, gains or height definition drifted from the
+runner's, this policy (trained elsewhere on the same interface) would fall at once. Test
+data only (CC BY-NC-SA, `../shared/third_party/homie/`): skips without it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from homie_robot.loco.train.config import TrainConfig
+from homie_robot.loco.train.env import VecEnv
+
+CKPT = Path(__file__).resolve().parents[4] / "shared" / "third_party" / "homie" / "deploy.onnx"
+pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=f"HOMIE's released checkpoint is not at {CKPT}")
+ort = pytest.importorskip("onnxruntime", reason="needs the onnx extra: pip install -e '.[onnx]'")
+
+
+def test_released_checkpoint_stands_walks_and_squats_in_the_training_env():
+    cfg = TrainConfig()
+    cfg.env.num_envs = 16
+    cfg.randomization.pool = 4
+    cfg.curriculum.initial_ratio = 0.5
+    env = VecEnv(cfg, np.random.default_rng(0))
+    sess = ort.InferenceSession(str(CKPT), providers=["CPUExecutionProvider"])
+    obs, _ = env.observe()
+    falls, sums = 0, {}
+    for _ in range(250):  # 5 s, one command change
+        r = env.step(sess.run(["output"], {"input": obs})[0])
+        obs = r.obs
+        falls += int((r.done & ~r.timeout).sum())
+        for k in ("track_vx", "track_height"):
+            sums[k] = sums.get(k, 0.0) + float(r.terms[k].mean()) / 250
+    assert falls <= 2, falls
+    assert sums["track_vx"] > 0.75 and sums["track_height"] > 0.8, sums
+    env.close()
