@@ -100,10 +100,13 @@ class Cockpit:
             self._estop = False
         return lease_request(self.session, self.keys, LeaseRequest("engage", self.cfg.source_id, self.cfg.name), 1.0)
 
-    def estop(self) -> None:
-        """Every packet from now on carries ESTOP, until `engage`."""
+    def estop(self) -> LeaseReply | None:
+        """Every packet from now on carries ESTOP, until `engage`; and a `damp` request over
+        the reliable lease channel, which works without the lease and when the command
+        link is the part that failed."""
         with self._lock:
             self._estop = True
+        return lease_request(self.session, self.keys, LeaseRequest("damp", self.cfg.source_id, self.cfg.name), 1.0)
 
     @property
     def estopped(self) -> bool:

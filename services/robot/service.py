@@ -113,16 +113,19 @@ class RobotService:
     def _handle_lease(self, req: LeaseRequest) -> LeaseReply:
         if req.op in ("engage", "damp"):
             lease = self.lease
-            if not lease.is_holder(req.source_id):
-                lease.counters.refused += 1
-                return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may " + req.op)
             sup = self.controller.supervisor
             if req.op == "damp":
-                sup.request_damping(f"damping requested by source {req.source_id}")
-                ok, reason = True, None
-            else:
-                ok = sup.request_engage()
-                reason = None if ok else f"nothing to re-engage: mode is {sup.mode}"
+                # Anyone may stop the robot, as anyone near a machine may press its e-stop: a
+                # second operator watching must not need the lease. Only the holder re-engages.
+                who = "the holder" if lease.is_holder(req.source_id) else "a non-holder"
+                sup.request_damping(f"damping requested by source {req.source_id} ({who}, {req.name or 'unnamed'})")
+                log.warning("damping requested by source %d (%s)", req.source_id, req.name)
+                return LeaseReply(True, lease.holder, lease.epoch, None, lease.holder_name or None)
+            if not lease.is_holder(req.source_id):
+                lease.counters.refused += 1
+                return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may engage")
+            ok = sup.request_engage()
+            reason = None if ok else f"nothing to re-engage: mode is {sup.mode}"
             return LeaseReply(ok, lease.holder, lease.epoch, reason, lease.holder_name or None)
         return self.lease.handle(req, time.monotonic_ns())
 

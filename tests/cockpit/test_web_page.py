@@ -111,7 +111,9 @@ def test_estop_button_puts_the_robot_in_damping(stack, browser, tmp_path):
         sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=15000)
         page.click("#estop")
         sync_api.expect(page.locator("#mode")).to_have_text("damping", timeout=5000)
-        assert rec.wait_for(lambda s: s.mode == "damping" and "ESTOP" in s.reason, timeout=2)
+        # The ESTOP flag in the packets and the damp request on the lease channel race; either wins.
+        assert rec.wait_for(lambda s: s.mode == "damping" and ("ESTOP" in s.reason or "requested by source" in s.reason),
+                            timeout=2)
         page.click("#engage")
         sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=10000)
     finally:

@@ -109,9 +109,14 @@ def test_lease_cli_status_acquire_damp_engage(live_robot, tmp_path, port):
     )
     try:
         assert rec.wait_for(lambda s: s.lease_holder == 51 and s.mode == "teleop", timeout=20)
-        assert lease_cli(port, "damp", "--source-id", "52").returncode == 1  # not the holder
+        # Anyone may stop the robot; only the holder may make it move again.
+        assert lease_cli(port, "damp", "--source-id", "52").returncode == 0
+        assert rec.wait_for(lambda s: s.mode == "damping" and "source 52 (a non-holder" in s.reason, timeout=2)
+        assert lease_cli(port, "engage", "--source-id", "52").returncode == 1
+        assert lease_cli(port, "engage", "--source-id", "51").returncode == 0
+        assert rec.wait_for(lambda s: s.mode == "teleop", timeout=5)
         assert lease_cli(port, "damp", "--source-id", "51").returncode == 0
-        assert rec.wait_for(lambda s: s.mode == "damping" and "requested" in s.reason, timeout=2)
+        assert rec.wait_for(lambda s: s.mode == "damping" and "(the holder" in s.reason, timeout=2)
         assert lease_cli(port, "engage", "--source-id", "51").returncode == 0
         assert rec.wait_for(lambda s: s.mode == "teleop", timeout=5)
         assert lease_cli(port, "release").returncode == 2  # needs --source-id
