@@ -125,3 +125,23 @@ def test_devices_json_counts_corruption_while_the_boards_stay_healthy(capsys):
     for board in ("glove_left", "glove_right", "pedals"):
         d = report[board]
         assert d["healthy"] and d["decoder"]["lost"] > 0 and d["decoder"]["garbage_bytes"] > 0, (board, d)
+
+
+def test_open_only_corrects_a_drifted_glove_and_keeps_its_spans(tmp_path, capsys):
+    import dataclasses
+
+    sensor = GloveSensor.default("left", seed=8)
+    stored = gcal.solve("left", "L", {k: np.array(sensor.counts(v)) for k, v in HAND_POSES.items() if k != "half"})
+    gcal.save(stored, gcal.calibration_path("left", "L", tmp_path))
+    drifted = dataclasses.replace(sensor, r_open=tuple(o + 37 for o in sensor.r_open),
+                                  r_close=tuple(c + 37 for c in sensor.r_close))
+    emu = BoardEmulator([BoardSpec("left", TYPE_LEFT_GLOVE, 300.0, lambda t: drifted.counts(np.zeros(N_CHANNELS)))]).start()
+    try:
+        rc = rig_cli.main_calibrate_gloves(["--left", emu.paths()["left"], "--left-serial", "L", "--dir", str(tmp_path),
+                                            "--open-only"], prompt=lambda m: "")
+    finally:
+        emu.stop()
+    assert rc == 0, capsys.readouterr().err
+    c = gcal.load(tmp_path / "glove-left-L.json")
+    assert np.allclose([ch.r_open for ch in c.channels], drifted.r_open, atol=1)
+    assert np.allclose([ch.r_close for ch in c.channels], drifted.r_close, atol=1)

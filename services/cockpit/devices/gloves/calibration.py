@@ -141,6 +141,17 @@ def solve(side: str, serial: str, readings: dict[str, np.ndarray], min_span: flo
     return GloveCalibration(side, serial, chans, datetime.now(UTC).isoformat(timespec="seconds"))
 
 
+def rezero(cal: GloveCalibration, r_open_now: np.ndarray) -> GloveCalibration:
+    """Correct offset drift from a fresh open-hand reading: both ends shift, the spans stay.
+
+    Hall sensors drift with temperature and the glove's fit, which moves every reading of a
+    channel by about the same amount (DEVICES.md §4.3: re-run the open pose each session).
+    """
+    chans = tuple(ChannelCalibration(c.name, float(o), float(c.r_close + (o - c.r_open)), c.kappa)
+                  for c, o in zip(cal.channels, np.asarray(r_open_now, float)))
+    return GloveCalibration(cal.side, cal.serial, chans, datetime.now(UTC).isoformat(timespec="seconds"))
+
+
 # ---- storing ------------------------------------------------------------------------------
 def calibration_path(side: str, serial: str, directory: str | Path | None = None) -> Path:
     """`<dir>/glove-<side>-<serial>.json`, the serial made safe for a file name."""

@@ -176,6 +176,8 @@ def main_calibrate_gloves(argv: Sequence[str] | None = None, prompt=input) -> in
     p.add_argument("--baud", type=int, default=DEFAULT_BAUD)
     p.add_argument("--dir", help="calibration folder (default ~/.config/homie/calibration)")
     p.add_argument("--fit-curve", action="store_true", help="a fourth pose, every joint half bent, fits the curve per channel")
+    p.add_argument("--open-only", action="store_true",
+                   help="session start: only the open hand, to correct the stored calibration's offset drift")
     a = p.parse_args(argv)
     from homie_cockpit.devices.rig.config import RigConfigError, device_key
 
@@ -193,8 +195,15 @@ def main_calibrate_gloves(argv: Sequence[str] | None = None, prompt=input) -> in
                 got = r.latest(FRAME_TYPES[side])
                 return None if got is None else (np.asarray(got[0].values, float), got[1])
 
-            cal, path = glove_cal.calibrate(side, serial, sample, wait=lambda msg: prompt(msg + " "), poses=poses,
-                                            directory=a.dir)
+            if a.open_only:
+                path = glove_cal.calibration_path(side, serial, a.dir)
+                stored = glove_cal.load(path)
+                prompt(f"{side} glove: {glove_cal.POSE_OPEN.description}; press Enter ")
+                cal = glove_cal.rezero(stored, glove_cal.capture(sample))
+                glove_cal.save(cal, path)
+            else:
+                cal, path = glove_cal.calibrate(side, serial, sample, wait=lambda msg: prompt(msg + " "), poses=poses,
+                                                directory=a.dir)
         except (glove_cal.GloveCalibrationError, RigConfigError) as e:
             print(f"calibration failed: {e}", file=sys.stderr)
             return 1
