@@ -24,10 +24,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from machine import describe, machine_info  # noqa: E402
-
-from homie_robot.loco.train.config import load_config  # noqa: E402
-from homie_robot.loco.train.trainer import Trainer  # noqa: E402
+from homie_robot.loco.train.config import load_config
+from homie_robot.loco.train.trainer import Trainer
+from machine import describe, machine_info
 
 CONFIG = Path(str(resources.files("homie_robot.loco.train").joinpath("configs/g1.toml")))
 SETTINGS = [
@@ -85,7 +84,7 @@ def main() -> None:
     ph = out["physics"]
     print(f"MuJoCo rollout only: {ph['rollout_steps_per_s']:.0f} env steps/s; env step with obs and rewards: "
           f"{ph['env_step_steps_per_s']:.0f}; policy + value inference {ph['inference_us_per_step']:.1f} us/env step")
-    print(f"| learner setting | collection (env steps/s) | update (us/env step) | end to end (env steps/s) |")
+    print("| learner setting | collection (env steps/s) | update (us/env step) | end to end (env steps/s) |")
     print("|---|---|---|---|")
     for label, epochs, mbs, sym, threads in SETTINGS:
         cfg.ppo.epochs, cfg.ppo.minibatches, cfg.symmetry.enabled, cfg.ppo.torch_threads = epochs, mbs, sym, threads

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from homie_robot.loco.train.config import CurriculumConfig
-from homie_robot.loco.train.curriculum import UpperBodyCurriculum, fraction_cdf, sample_fraction
+from homie_robot.loco.train.curriculum import (
+    UpperBodyCurriculum,
+    fraction_cdf,
+    sample_fraction,
+)
 
 N = 20_000
 KS_CRIT = 1.63 / np.sqrt(N)  # α = 0.01

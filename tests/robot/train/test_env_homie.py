@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from homie_robot.loco.train.config import TrainConfig
 from homie_robot.loco.train.env import VecEnv
 

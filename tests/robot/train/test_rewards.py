@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from homie_robot.loco.train.config import RewardConfig
 from homie_robot.loco.train.rewards import knee_term
 

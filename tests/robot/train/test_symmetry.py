@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from homie_robot.loco.profile import load_policy_profile
 from homie_robot.loco.train.symmetry import (
-    action_mirror, critic_mirror, frame_mirror, history_mirror, joint_mirror,
+    action_mirror,
+    critic_mirror,
+    frame_mirror,
+    history_mirror,
+    joint_mirror,
 )
 
 
@@ -29,8 +32,8 @@ def test_swaps_left_and_right_with_signs(prof):
     names = list(prof.joints)
     x = np.arange(1.0, len(names) + 1)
     y = m(x)
-    at = lambda n: y[names.index(n)]  # noqa: E731
-    val = lambda n: x[names.index(n)]  # noqa: E731
+    at = lambda n: y[names.index(n)]
+    val = lambda n: x[names.index(n)]
     assert at("left_knee_joint") == val("right_knee_joint")
     assert at("right_hip_pitch_joint") == val("left_hip_pitch_joint")
     assert at("left_hip_roll_joint") == -val("right_hip_roll_joint")

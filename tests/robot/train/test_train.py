@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.loco.evaluate import run_episode
 from homie_robot.loco.runner import LocoRunner

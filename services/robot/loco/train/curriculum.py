@@ -9,7 +9,6 @@ threshold; with the curriculum off it is 1 from the start.
 from __future__ import annotations
 
 import numpy as np
-
 from homie_robot.loco.evaluate import curriculum_fraction
 
 from .config import CurriculumConfig
@@ -47,7 +46,6 @@ class UpperBodyCurriculum:
         self.default, self.lower, self.upper = default, lower, upper
         self.ratio = cfg.initial_ratio if cfg.enabled else 1.0
         self.period = steps_per_interval
-        n = len(default)
         self.start = np.tile(default, (num_envs, 1))
         self.goal = self.start.copy()
         self.phase = np.zeros(num_envs, dtype=np.int64)

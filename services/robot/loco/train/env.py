@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from homie_robot.loco.observation import build_frame, projected_gravity
+from homie_robot.loco.profile import PolicyProfile, load_policy_profile
 from mujoco import rollout
 
 from homie_common.profiles import RobotProfile, load_profile
-from homie_robot.loco.observation import build_frame, projected_gravity
-from homie_robot.loco.profile import PolicyProfile, load_policy_profile
 
 from . import rewards as R
 from .commands import sample_commands

@@ -23,7 +23,7 @@ class MetricsLog:
             from torch.utils.tensorboard import SummaryWriter
 
             self.tb = SummaryWriter(str(out_dir / "tb"))
-        except Exception:  # tensorboard absent: CSV and plots only
+        except ImportError:  # tensorboard absent: CSV and plots only
             self.tb = None
 
     def _rewrite(self) -> None:

@@ -34,7 +34,7 @@ class Storage:
     """One iteration of T steps x N envs."""
 
     def __init__(self, t: int, n: int, obs: int, critic: int, act: int, device: torch.device) -> None:
-        z = lambda *s: torch.zeros(*s, device=device)  # noqa: E731
+        z = lambda *s: torch.zeros(*s, device=device)
         self.obs, self.critic, self.actions = z(t, n, obs), z(t, n, critic), z(t, n, act)
         self.logp, self.values, self.rewards, self.dones = z(t, n), z(t, n), z(t, n), z(t, n)
         self.mean, self.vel = z(t, n, act), z(t, n, 3)
@@ -61,7 +61,7 @@ class PPO:
         self.opt = torch.optim.Adam(ac.parameters(), lr=self.lr)
 
     def _batch(self, st: Storage) -> dict[str, torch.Tensor]:
-        flat = lambda x: x.reshape(st.t * st.n, *x.shape[2:])  # noqa: E731
+        flat = lambda x: x.reshape(st.t * st.n, *x.shape[2:])
         b = {k: flat(getattr(st, k)) for k in ("obs", "critic", "actions", "logp", "values", "mean", "vel", "adv", "ret")}
         if self.sym.enabled:
             # mirrored copies' old log-probabilities under the policy that collected the data

@@ -62,7 +62,7 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
     sig = cfg.sigma
     cmd = s.command
     moving = np.linalg.norm(cmd[:, :3], axis=1) > 0.05
-    dist_pen = lambda d: np.minimum(d - cfg.min_feet_distance, 0.0) + np.minimum(cfg.max_feet_distance - d, 0.0)  # noqa: E731
+    dist_pen = lambda d: np.minimum(d - cfg.min_feet_distance, 0.0) + np.minimum(cfg.max_feet_distance - d, 0.0)
     foot_h = s.foot_pos[:, :, 2] - cfg.foot_rest_height
     foot_speed = np.linalg.norm(s.foot_vel[:, :, :2], axis=2)
     f_xy = np.linalg.norm(s.foot_force[:, :, :2], axis=2)

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from homie_robot.loco.profile import PolicyProfile
 
 from homie_common.profiles import RobotProfile
-from homie_robot.loco.profile import PolicyProfile
 
 from .config import RandomizationConfig, SimConfig
 

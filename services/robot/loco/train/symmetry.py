@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-
 from homie_robot.loco.profile import PolicyProfile
 
 
@@ -23,15 +22,15 @@ class Mirror:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         return x[..., self.perm] * self.sign
 
-    def torch(self, device: str | torch.device = "cpu") -> "TorchMirror":
+    def torch(self, device: str | torch.device = "cpu") -> TorchMirror:
         return TorchMirror(torch.as_tensor(self.perm, device=device),
                            torch.as_tensor(self.sign, dtype=torch.float32, device=device))
 
-    def __add__(self, other: "Mirror") -> "Mirror":
+    def __add__(self, other: Mirror) -> Mirror:
         """Concatenation: this mirror on the first block, `other` on the next."""
         return Mirror(np.concatenate([self.perm, other.perm + len(self.perm)]), np.concatenate([self.sign, other.sign]))
 
-    def repeat(self, n: int) -> "Mirror":
+    def repeat(self, n: int) -> Mirror:
         out = self
         for _ in range(n - 1):
             out = out + self

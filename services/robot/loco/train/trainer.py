@@ -23,7 +23,7 @@ from .export import export
 from .logs import MetricsLog, plot_metrics
 from .networks import ActorCritic
 from .ppo import PPO, Mirrors, Storage, log_prob
-from .symmetry import action_mirror, critic_mirror, history_mirror, LIN_VEL
+from .symmetry import LIN_VEL, action_mirror, critic_mirror, history_mirror
 
 
 def pick_device(name: str) -> torch.device:
@@ -59,7 +59,7 @@ def save_state(state: dict, path: Path) -> None:
 
 def load_state(path: Path) -> dict:
     path = Path(path)
-    load = lambda p: torch.load(p, map_location="cpu", weights_only=True)  # noqa: E731
+    load = lambda p: torch.load(p, map_location="cpu", weights_only=True)
     if path.is_dir():
         return {**load(path / "envs.pt"), **load(path / "learner.pt")}
     return load(path)
@@ -117,7 +117,7 @@ class Trainer:
         save_state(self.state_dict(), path)
 
     @classmethod
-    def resume(cls, path: Path, out_dir: Path | None = None, overrides: TrainConfig | None = None) -> "Trainer":
+    def resume(cls, path: Path, out_dir: Path | None = None, overrides: TrainConfig | None = None) -> Trainer:
         s = load_state(path)
         cfg = overrides or from_dict(json.loads(s["config"]))
         t = cls(cfg, Path(out_dir or cfg.run.out_dir))
@@ -237,7 +237,13 @@ class _progress:
         self.bar = None
         if not enabled:
             return
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
         self.bar = Progress(TextColumn("train-loco"), BarColumn(), MofNCompleteColumn(),
                             TextColumn("{task.fields[info]}"), TimeRemainingColumn())
