@@ -19,9 +19,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("what", choices=("latency", "video", "rates"))
     p.add_argument("--robot", default="g1a")
     p.add_argument("--camera", default="head", help="video: which camera (default head)")
-    p.add_argument("--duration", type=float, default=10.0, help="seconds to listen (default 10)")
+    p.add_argument("--duration", type=float, default=10.0,
+                   help="seconds to listen (default 10; with --count, the most it waits)")
+    p.add_argument("--count", type=int, help="stop after this many echoed packets / frames / command packets")
     p.add_argument("--json", type=Path, help="write the figures as JSON")
-    p.add_argument("--plot", type=Path, help="latency, video: histograms and a time series (PNG)")
+    p.add_argument("--plot", type=Path, help="histograms and a time series (PNG)")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
     return p
 
@@ -38,19 +40,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.what == "latency":
-            probe = probe_latency(session, args.robot, args.duration, shutdown.event)
+            probe = probe_latency(session, args.robot, args.duration, shutdown.event, args.count)
             result = probe.report()
             print_latency(result)
             if args.plot:
                 plot_latency(probe, result, args.plot)
         elif args.what == "video":
-            vprobe, result = probe_video(session, args.robot, args.camera, args.duration, shutdown.event)
+            vprobe, result = probe_video(session, args.robot, args.camera, args.duration, shutdown.event, args.count)
             print_video(result)
             if args.plot:
                 plot_video(vprobe, result, args.plot)
         else:
-            result = probe_rates(session, args.robot, args.duration, shutdown.event).report(args.duration)
+            rprobe, waited = probe_rates(session, args.robot, args.duration, shutdown.event, args.count)
+            result = rprobe.report(waited)
             print(json.dumps(result, indent=2))
+            if args.plot:
+                plot_rates(rprobe, args.plot)
     finally:
         session.close()
     if args.json:
@@ -120,6 +125,30 @@ def plot_video(probe, r: dict, path: Path) -> None:
     ax[1].plot(t, rows[:, -1], ".", ms=3)
     ax[1].set_xlabel("s"), ax[1].set_ylabel("glass to decoded (ms)")
     fig.suptitle(f"video: {r['fps']:.1f} fps, glass to decoded p95 {r['stages_ms']['glass_to_decoded']['p95']:.1f} ms")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+
+
+def plot_rates(probe, path: Path) -> None:
+    """Inter-arrival gaps per stream: histogram and time series (stalls show as spikes)."""
+    plt = _pyplot()
+    if plt is None:
+        return
+    import numpy as np
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    bins = np.logspace(-2, 3, 80)
+    for name, st in probe.streams().items():
+        t = np.array(st.arrivals, dtype=np.int64)
+        if t.size < 3:
+            continue
+        gaps = np.diff(t) / 1e6
+        ax[0].hist(np.clip(gaps, 1e-2, None), bins=bins, histtype="step", label=f"{name} ({t.size} msgs)")
+        ax[1].plot((t[1:] - t[0]) / 1e9, gaps, ".", ms=2, label=name)
+    ax[0].set_xscale("log"), ax[0].set_yscale("log"), ax[0].set_xlabel("gap between messages (ms)")
+    ax[0].legend(fontsize=7)
+    ax[1].set_yscale("log"), ax[1].set_xlabel("s"), ax[1].set_ylabel("gap (ms)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

@@ -25,6 +25,7 @@ import zenoh
 from homie_common.clock import ntp_offset
 from homie_common.keys import RobotKeys
 from homie_common.state import RobotState
+from homie_probe.until import listen_until
 
 
 @dataclass
@@ -101,7 +102,9 @@ def pct(v: np.ndarray) -> dict:
     return {"n": int(v.size), "p50": float(p[0]), "p95": float(p[1]), "p99": float(p[2]), "max": float(v.max())}
 
 
-def probe_latency(session: zenoh.Session, robot: str, duration_s: float, stop: threading.Event) -> LatencyProbe:
+def probe_latency(session: zenoh.Session, robot: str, duration_s: float, stop: threading.Event,
+                  count: int | None = None) -> LatencyProbe:
+    """Listen for `duration_s`, or until `count` packets have been echoed."""
     probe = LatencyProbe()
 
     def on_sample(sample: zenoh.Sample) -> None:
@@ -109,7 +112,7 @@ def probe_latency(session: zenoh.Session, robot: str, duration_s: float, stop: t
 
     sub = session.declare_subscriber(RobotKeys(robot).state, on_sample)
     try:
-        stop.wait(duration_s)
+        listen_until(stop, duration_s, count, lambda: len(probe.samples))
     finally:
         sub.undeclare()
     return probe

@@ -17,6 +17,7 @@ import zenoh
 
 from homie_common.keys import RobotKeys
 from homie_common.packet import CommandPacket, decode
+from homie_probe.until import listen_until
 
 
 @dataclass
@@ -57,6 +58,18 @@ class RateProbe:
             st.arrivals.append(t)
             st.seqs.append(p.seq)
 
+    def command_count(self) -> int:
+        with self.lock:
+            return sum(len(st.arrivals) for st in self.cmd.values())
+
+    def streams(self) -> dict[str, Stream]:
+        """Every stream by a display name, for plots."""
+        with self.lock:
+            out = {f"cmd {k}": v for k, v in self.cmd.items() if k >= 0}
+            out["state"] = self.state
+            out.update({f"video {k}": v for k, v in self.video.items()})
+            return out
+
     def on_state(self, t: int) -> None:
         with self.lock:
             self.state.arrivals.append(t)
@@ -80,7 +93,10 @@ class RateProbe:
             }
 
 
-def probe_rates(session: zenoh.Session, robot: str, duration_s: float, stop: threading.Event) -> RateProbe:
+def probe_rates(session: zenoh.Session, robot: str, duration_s: float, stop: threading.Event,
+                count: int | None = None) -> tuple[RateProbe, float]:
+    """Listen for `duration_s`, or until `count` command packets arrived; returns the probe
+    and the seconds it listened (what the rates are over)."""
     k = RobotKeys(robot)
     probe = RateProbe()
     subs = [
@@ -95,8 +111,8 @@ def probe_rates(session: zenoh.Session, robot: str, duration_s: float, stop: thr
         ),
     ]
     try:
-        stop.wait(duration_s)
+        waited = listen_until(stop, duration_s, count, probe.command_count)
     finally:
         for s in subs:
             s.undeclare()
-    return probe
+    return probe, waited

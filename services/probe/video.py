@@ -24,6 +24,7 @@ import numpy as np
 import zenoh
 
 from homie_probe.latency import pct
+from homie_probe.until import listen_until
 from homie_video.receiver import ReceivedFrame, VideoReceiver
 from homie_video.sources.pattern import decode_pattern_stamp
 
@@ -77,11 +78,12 @@ class VideoProbe:
 
 
 def probe_video(session: zenoh.Session, robot: str, camera: str, duration_s: float,
-                stop: threading.Event) -> tuple[VideoProbe, dict]:
+                stop: threading.Event, count: int | None = None) -> tuple[VideoProbe, dict]:
+    """Listen for `duration_s`, or until `count` frames have arrived."""
     probe = VideoProbe()
     receiver = VideoReceiver(session, robot, camera, decode=True, on_frame=probe.on_frame)
     try:
-        stop.wait(duration_s)
+        waited = listen_until(stop, duration_s, count, lambda: len(probe.rows))
     finally:
         receiver.close()
-    return probe, probe.report(receiver, duration_s)
+    return probe, probe.report(receiver, waited)

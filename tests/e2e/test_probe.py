@@ -66,13 +66,16 @@ def test_probe_cli_writes_json(tmp_path, port):
         (tmp_path / "s.txt").write_text("0 vx=0\n30\n")
         c = cockpit(port, tmp_path / "c.log", "--input", "script", str(tmp_path / "s.txt"))
         assert rec.wait_for(lambda s: s.mode == "teleop", timeout=20), c.output()
-        out = tmp_path / "rates.json"
+        out, png = tmp_path / "rates.json", tmp_path / "rates.png"
         res = subprocess.run([console_script("homie-probe"), "rates", "--connect", f"tcp/127.0.0.1:{port}",
-                              "--duration", "2", "--json", str(out)], capture_output=True, text=True, timeout=30)
+                              "--count", "500", "--duration", "20", "--json", str(out), "--plot", str(png)],
+                             capture_output=True, text=True, timeout=40)
         assert res.returncode == 0, res.stderr
         rates = json.loads(out.read_text())
         (cmd,) = rates["cmd"].values()
         assert 200 < cmd["rate_hz"] < 300 and cmd["loss"] < 0.01
+        assert 500 <= cmd["messages"] < 600 and rates["duration_s"] < 5  # stopped at the count, not at 20 s
+        assert png.stat().st_size > 10_000
         assert 40 < rates["state"]["rate_hz"] < 60
         c.terminate_and_time()
     finally:
