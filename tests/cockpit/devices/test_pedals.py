@@ -22,7 +22,7 @@ DT = 0.002  # 500 Hz
 
 
 def counts(yaw: float = 0.0, height: float = 0.0, speed: float = 0.0) -> tuple[int, int, int]:
-    return tuple(int(round(1750 + 600 * x)) for x in (yaw, height, speed))
+    return tuple(round(1750 + 600 * x) for x in (yaw, height, speed))
 
 
 class Box:

@@ -62,7 +62,7 @@ def rig_input(g1, tmp_path):
 
 
 def test_every_group_is_valid_and_carries_the_emulated_pose(rig_input, g1):
-    rig, inp = rig_input
+    _, inp = rig_input
     f = wait_for(lambda: inp.read(0.0), lambda f: f.arms is not None and f.hands is not None and f.loco is not None)
     assert np.abs(f.arms - np.array(motion.parse(HOLD).arms(0))).max() < 0.003  # one servo count is 0.0015 rad
     names = [g1.joint_names[i] for i in g1.hand_idx]
@@ -109,7 +109,8 @@ def test_emulate_prints_the_ptys_that_speak_the_frames_and_writes_a_rig(tmp_path
                 frames += d.feed(port.read(64))
         assert all(f.type == TYPE_PEDALS and len(f.values) == 5 for f in frames)
         out = subprocess.run([sys.executable, "-m", "homie_cockpit.cli", "devices", "--rig", str(rig_file), "--json",
-                              "--seconds", "1.2", "--every", "0.6"], capture_output=True, text=True, timeout=60)
+                              "--seconds", "1.2", "--every", "0.6"], capture_output=True, text=True, timeout=60,
+                             check=False)
         assert out.returncode == 0, out.stderr
         last = json.loads(out.stdout.strip().splitlines()[-1])
         for name in ("exo", "glove_left", "glove_right", "pedals"):

@@ -8,7 +8,7 @@ not the sender's, so `PedalState.update` runs in the board reader's frame callba
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,7 +27,7 @@ class PedalBoxConfig:
     baud: int = DEFAULT_BAUD
     stale_after_s: float = 0.1
     reopen_every_s: float = 0.5
-    mapping: PedalConfig = PedalConfig()
+    mapping: PedalConfig = field(default_factory=PedalConfig)
 
     def board(self) -> BoardConfig:
         return BoardConfig(self.port, "pedals", self.baud, ((TYPE_PEDALS, PEDAL_PAYLOAD),),

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from homie_cockpit.devices.pedals.mapping import PedalCalibration
 
 @dataclass(frozen=True)
 class PedalSensor:
-    calibration: PedalCalibration = PedalCalibration.default()
+    calibration: PedalCalibration = field(default_factory=PedalCalibration.default)
     noise_counts: float = 1.5
 
     def values(self, press: Sequence[float], buttons: Sequence[int], rng: np.random.Generator | None = None) -> list[int]:

@@ -16,15 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from homie_cockpit.devices.boards.framing import TYPE_PEDALS
 from homie_cockpit.devices.boards.reader import DEFAULT_BAUD, BoardConfig, BoardReader
 from homie_cockpit.devices.dynamixel import calibration as exo_cal
-from homie_cockpit.devices.dynamixel.calibration import ExoCalibration, JointCalibration
 from homie_cockpit.devices.dynamixel.angles import JOINT_NAMES
+from homie_cockpit.devices.dynamixel.calibration import ExoCalibration, JointCalibration
 from homie_cockpit.devices.gloves import calibration as glove_cal
 from homie_cockpit.devices.gloves.gloves import FRAME_TYPES, GLOVE_PAYLOAD
 from homie_cockpit.devices.pedals import calibration as pedal_cal
 from homie_cockpit.devices.pedals.pedals import PEDAL_PAYLOAD
-from homie_cockpit.devices.boards.framing import TYPE_PEDALS
 from homie_cockpit.devices.rig import motion
 from homie_cockpit.devices.rig.emulated import EmulatedRig, EmulatedRigConfig
 from homie_cockpit.inputs import InputError
