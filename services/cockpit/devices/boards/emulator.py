@@ -231,7 +231,16 @@ class ForkedEmulator:
         self.stop()
 
 
+def die_with_parent() -> None:
+    """Linux: SIGTERM this process when its parent dies, so a killed host leaves no emulator behind."""
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 def _child(factory: Callable[[], object], conn) -> None:
+    die_with_parent()
     emu = factory()
     emu.open()
     signal.signal(signal.SIGTERM, lambda *_: emu.stop())

@@ -420,6 +420,10 @@ class EmulatorProcess:
 
 
 def _serve_child(config: EmulatorConfig, motion: Motion | None, conn) -> None:
+    with contextlib.suppress(Exception):  # a killed host must not leave the emulator running
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
     emu = ServoChainEmulator(config, motion).open()
     signal.signal(signal.SIGTERM, lambda *_: emu.stop())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop
