@@ -94,6 +94,9 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         shown, path = status["video"]["shown"], status["cockpit"]["command_path"]
         assert shown["n"] >= 5
         assert status["video"]["glass_to_decoded_ms"] <= shown["glass_to_shown_ms"]["p95"] < 1000
+        hops = status["video"]["stages_ms"]
+        assert hops["capture_to_encoded"] > 0 and sum(hops.values()) == pytest.approx(
+            status["video"]["glass_to_decoded_ms"], abs=0.3)  # the hops add up to glass to decoded
         stages = path["stages_ms"]
         assert abs(path["clock_offset_ms"]) < 5  # one host, one clock
         assert 0 < stages["sent_to_received"]["p50"] < stages["sample_to_applied"]["p50"] < 100

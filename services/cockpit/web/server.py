@@ -64,6 +64,16 @@ def robot_status(cockpit: Cockpit) -> dict | None:
     }
 
 
+def _frame_stages(f: Any) -> dict:
+    """The newest frame's hops (ms): encoding on the robot, the link, decoding here."""
+    encoded = getattr(f.meta, "t_encoded_ns", None) or f.t_capture_ns
+    return {
+        "capture_to_encoded": round((encoded - f.t_capture_ns) / 1e6, 1),
+        "encoded_to_received": round((f.t_received_ns - encoded) / 1e6, 1),
+        "received_to_decoded": round((f.t_decoded_ns - f.t_received_ns) / 1e6, 1),
+    }
+
+
 def video_status(video: FrameSource | None, shown: ShownLog | None = None) -> dict:
     if video is None:
         return {"available": False, "reason": "no video receiver (homie-video not installed)"}
@@ -78,6 +88,7 @@ def video_status(video: FrameSource | None, shown: ShownLog | None = None) -> di
         "seq": f.seq,
         "fps": round(video.fps(), 1),
         "glass_to_decoded_ms": round((f.t_decoded_ns - f.t_capture_ns) / 1e6, 1),
+        "stages_ms": _frame_stages(f),
         "width": f.width,
         "height": f.height,
         "corrupt": video.corrupt,
