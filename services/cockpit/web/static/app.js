@@ -34,7 +34,7 @@ function showStatus(s) {
   $("rate").textContent = `${fmt(c.rate_hz, 1)} Hz (${c.sent} sent)`;
   $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}`;
   const sh = v.shown && v.shown.n ? `, capture→shown p50 ${fmt(v.shown.glass_to_shown_ms.p50, 1)} / p95 ${fmt(v.shown.glass_to_shown_ms.p95, 1)} ms` : "";
-  const st = v.stages_ms ? ` (encode ${fmt(v.stages_ms.capture_to_encoded, 1)}, link ${fmt(v.stages_ms.encoded_to_received, 1)}, decode ${fmt(v.stages_ms.received_to_decoded, 1)})` : "";
+  const st = v.stages_ms ? ` (→encoded ${fmt(v.stages_ms.capture_to_encoded, 1)}, →received ${fmt(v.stages_ms.encoded_to_received, 1)}, →decoded ${fmt(v.stages_ms.received_to_decoded, 1)})` : "";
   $("videostat").textContent = v.available ?
     `${fmt(v.fps, 1)} fps, capture→decoded ${fmt(v.glass_to_decoded_ms, 1)} ms${st}${sh}, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
     (v.reason || "no video");
