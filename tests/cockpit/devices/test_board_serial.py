@@ -125,3 +125,11 @@ def test_swapped_glove_ports_are_named_and_never_used(boards, readers):
     assert wait_until(lambda: r.foreign_frames > 10)
     assert r.latest() is None and not r.healthy()
     assert "sends right glove frames, not left glove ones: ports swapped?" in r.status()["error"]
+
+
+def test_a_line_of_noise_is_reported_as_a_likely_wrong_baud(boards, readers):
+    emu = boards(BoardSpec("glove", TYPE_LEFT_GLOVE, 400.0, counting, flip_every=1, garbage_every=1, seed=9))
+    r = readers(BoardConfig(emu.paths()["glove"], "glove", lengths=GLOVE, noise_alarm_bytes=500))
+    assert wait_until(lambda: r.error is not None)
+    assert "no valid frame" in r.error and "wrong baud (reading at 921600)" in r.error
+    assert r.latest() is None and not r.healthy() and r.decoder.stats.garbage_bytes >= 500

@@ -36,6 +36,7 @@ class BoardConfig:
     stale_after_s: float = 0.1
     reopen_every_s: float = 0.5
     read_timeout_s: float = 0.05
+    noise_alarm_bytes: int = 2000  # this many bytes with no good frame: say the line looks wrong
 
 
 class RateWindow:
@@ -158,12 +159,21 @@ class BoardReader:
             self._stop.wait(c.reopen_every_s if self.state == "lost" else 0.0)
 
     def _read(self, port: serial.Serial) -> None:
+        unframed = 0  # bytes since the last good frame
         while not self._stop.is_set():
             data = port.read(max(1, port.in_waiting))
             if not data:
                 continue
             t = time.monotonic()
-            for frame in self.decoder.feed(data):
+            frames = self.decoder.feed(data)
+            unframed = 0 if frames else unframed + len(data)
+            if unframed >= self.config.noise_alarm_bytes and self.error is None:
+                self.error = (f"{unframed} bytes and no valid frame on {self.config.port}: wrong baud (reading at "
+                              f"{self.config.baud}), a noisy line, or not a homie board")
+                log.warning("%s: %s", self.config.name, self.error)
+            elif frames and self.error and "no valid frame" in self.error:
+                self.error = None
+            for frame in frames:
                 if self.expected_types and frame.type not in self.expected_types:
                     self._foreign(frame)
                     continue
