@@ -1,0 +1,1 @@
+"""homie_policy: recording demonstrations (and, later, π_auto trained on them)."""

@@ -1,0 +1,305 @@
+"""A LeRobotDataset v3.0 folder, written one finished episode at a time, crash-safe.
+
+Layout (the paths LeRobot's `info.json` templates name):
+
+    meta/info.json, meta/stats.json, meta/tasks.parquet
+    meta/episodes/chunk-CCC/file-FFF.parquet   one row per episode
+    data/chunk-CCC/file-FFF.parquet            the frames
+    videos/<key>/chunk-CCC/file-FFF.mp4        one video per camera
+
+v3 allows many episodes per file; homie writes one file per episode (file index =
+episode index within its chunk), so an episode is never rewritten once it is finished.
+Every file is written under a temporary name and renamed into place; the episode's
+metadata row is renamed last, and `info.json`, `stats.json` and `tasks.parquet` are then
+rebuilt from the episode rows. The episode rows are the truth: on opening, data or video
+files without a row (a crash between two renames) are deleted, and the summary files are
+rebuilt, so a crash loses at most the episode being written and never corrupts another.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+CODEBASE_VERSION = "v3.0"
+CHUNK_SIZE = 1000
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+VIDEO_CODEC = ("mp4v", "mpeg4")  # OpenCV fourcc, and the codec name LeRobot's info records
+INDEX_FEATURES = {
+    "timestamp": {"dtype": "float32", "shape": [1], "names": None},
+    "frame_index": {"dtype": "int64", "shape": [1], "names": None},
+    "episode_index": {"dtype": "int64", "shape": [1], "names": None},
+    "index": {"dtype": "int64", "shape": [1], "names": None},
+    "task_index": {"dtype": "int64", "shape": [1], "names": None},
+}
+
+
+class DatasetError(RuntimeError):
+    """The folder is not a dataset this writer can extend; the message says why."""
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """What every frame holds: named float vectors and camera images of one size."""
+
+    fps: int
+    robot_type: str
+    vectors: dict[str, list[str]]  # feature key -> component names
+    cameras: dict[str, tuple[int, int]]  # video key -> (height, width)
+
+    def features(self) -> dict:
+        out: dict = {}
+        for key, names in self.vectors.items():
+            out[key] = {"dtype": "float32", "shape": [len(names)], "names": list(names)}
+        for key, (h, w) in self.cameras.items():
+            out[key] = {
+                "dtype": "video", "shape": [h, w, 3], "names": ["height", "width", "channels"],
+                "info": {"video.height": h, "video.width": w, "video.codec": VIDEO_CODEC[1],
+                         "video.pix_fmt": "yuv420p", "video.is_depth_map": False, "video.fps": self.fps,
+                         "video.channels": 3, "has_audio": False},
+            }
+        return {**out, **INDEX_FEATURES}
+
+
+@dataclass
+class Episode:
+    """One finished episode, in memory: vectors [T, n] per key, BGR images per camera."""
+
+    task: str
+    vectors: dict[str, np.ndarray]
+    images: dict[str, list[np.ndarray]]
+
+    @property
+    def length(self) -> int:
+        return len(next(iter(self.vectors.values())))
+
+
+def _atomic_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _locate(episode_index: int) -> dict:
+    return {"chunk_index": episode_index // CHUNK_SIZE, "file_index": episode_index % CHUNK_SIZE}
+
+
+def _stats(values: np.ndarray) -> dict:
+    """min / max / mean / std / count per component, and the quantiles LeRobot normalizes with."""
+    v = values.astype(np.float64)
+    q = np.percentile(v, [1, 10, 50, 90, 99], axis=0)
+    out = {"min": v.min(0), "max": v.max(0), "mean": v.mean(0), "std": v.std(0), "count": np.array([len(v)])}
+    out.update({f"q{p:02d}": q[i] for i, p in enumerate((1, 10, 50, 90, 99))})
+    return out
+
+
+def _image_stats(frames: list[np.ndarray]) -> dict:
+    """Per-channel (RGB, 0..1) statistics over a subsample of frames, shaped [3, 1, 1]."""
+    step = max(1, len(frames) // 50)
+    pix = np.stack([f[::8, ::8, ::-1] for f in frames[::step]]).reshape(-1, 3) / 255.0
+    s = _stats(pix)
+    return {k: (v.reshape(3, 1, 1) if k != "count" else np.array([len(frames)])) for k, v in s.items()}
+
+
+def _merge_stats(parts: list[dict]) -> dict:
+    """Dataset statistics from per-episode ones: exact min, max, mean and std; count-weighted
+    quantiles (an approximation, as LeRobot's own aggregation is)."""
+    n = np.array([float(np.asarray(p["count"]).ravel()[0]) for p in parts])
+    w = (n / n.sum()).reshape(-1, *([1] * np.asarray(parts[0]["mean"]).ndim))
+    mean = (np.stack([p["mean"] for p in parts]) * w).sum(0)
+    var = (np.stack([np.asarray(p["std"]) ** 2 + (np.asarray(p["mean"]) - mean) ** 2 for p in parts]) * w).sum(0)
+    out = {"min": np.min([p["min"] for p in parts], axis=0), "max": np.max([p["max"] for p in parts], axis=0),
+           "mean": mean, "std": np.sqrt(var), "count": np.array([int(n.sum())])}
+    for k in parts[0]:
+        if k.startswith("q"):
+            out[k] = (np.stack([p[k] for p in parts]) * w).sum(0)
+    return out
+
+
+class LeRobotWriter:
+    """Opens (or creates) a dataset folder and appends finished episodes to it."""
+
+    def __init__(self, root: Path, spec: DatasetSpec) -> None:
+        self.root, self.spec = Path(root), spec
+        info_path = self.root / "meta" / "info.json"
+        if info_path.exists():
+            self._check_compatible(json.loads(info_path.read_text()))
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.episodes = self._load_episode_rows()
+        self.removed_orphans = self._remove_orphans()
+        self._write_summary()
+
+    # ---- opening ------------------------------------------------------------------------
+    def _check_compatible(self, info: dict) -> None:
+        if info.get("codebase_version") != CODEBASE_VERSION:
+            raise DatasetError(f"{self.root}: dataset version {info.get('codebase_version')}, this writer makes "
+                               f"{CODEBASE_VERSION}")
+        if info.get("fps") != self.spec.fps:
+            raise DatasetError(f"{self.root}: recorded at {info.get('fps')} fps, asked for {self.spec.fps}")
+        theirs = {k: v.get("shape") for k, v in info.get("features", {}).items()}
+        ours = {k: v["shape"] for k, v in self.spec.features().items()}
+        if theirs != ours:
+            raise DatasetError(f"{self.root}: features differ from this recording's ({sorted(set(theirs) ^ set(ours))} "
+                               "or shapes); record into a new folder")
+
+    def _load_episode_rows(self) -> list[dict]:
+        rows = []
+        for path in sorted((self.root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+            rows.extend(pq.read_table(path).to_pylist())
+        rows.sort(key=lambda r: r["episode_index"])
+        if [r["episode_index"] for r in rows] != list(range(len(rows))):
+            raise DatasetError(f"{self.root}: episode rows are not 0..{len(rows) - 1}; the folder was edited by hand?")
+        return rows
+
+    def _remove_orphans(self) -> list[str]:
+        """Data and video files (and temporaries) of episodes that never got their row."""
+        known = {self.spec_path(DATA_PATH, r["episode_index"]) for r in self.episodes}
+        known |= {self.spec_path(VIDEO_PATH, r["episode_index"], k) for r in self.episodes for k in self.spec.cameras}
+        removed = []
+        for sub in ("data", "videos", "meta/episodes"):
+            base = self.root / sub
+            if not base.exists():
+                continue
+            for path in base.rglob("*"):
+                if path.is_file() and (path.name.startswith(".") or (sub != "meta/episodes" and path not in known)):
+                    path.unlink()
+                    removed.append(str(path.relative_to(self.root)))
+        return removed
+
+    def spec_path(self, template: str, episode_index: int, video_key: str | None = None) -> Path:
+        return self.root / template.format(video_key=video_key, **_locate(episode_index))
+
+    # ---- appending ----------------------------------------------------------------------
+    def append(self, episode: Episode) -> int:
+        """Write one finished episode; returns its index. Nothing is visible until its row is."""
+        n, idx = episode.length, len(self.episodes)
+        if n == 0:
+            raise ValueError("an episode needs at least one frame")
+        for key, names in self.spec.vectors.items():
+            if episode.vectors[key].shape != (n, len(names)):
+                raise ValueError(f"{key}: shape {episode.vectors[key].shape}, expected {(n, len(names))}")
+        first = self.episodes[-1]["dataset_to_index"] if self.episodes else 0
+        task_index = self._task_index(episode.task)
+        row: dict = {"episode_index": idx, "tasks": [episode.task], "length": n,
+                     "dataset_from_index": first, "dataset_to_index": first + n}
+        loc = _locate(idx)
+        row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
+                    "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})
+        self._write_frames(episode, idx, first, task_index)
+        stats = {key: _stats(episode.vectors[key]) for key in self.spec.vectors}
+        for key in self.spec.cameras:
+            self._write_video(episode.images[key], self.spec_path(VIDEO_PATH, idx, key))
+            row.update({f"videos/{key}/chunk_index": loc["chunk_index"], f"videos/{key}/file_index": loc["file_index"],
+                        f"videos/{key}/from_timestamp": 0.0, f"videos/{key}/to_timestamp": n / self.spec.fps})
+            stats[key] = _image_stats(episode.images[key])
+        for idx_key, values in self._index_columns(idx, first, n, task_index).items():
+            stats[idx_key] = _stats(values.reshape(-1, 1).astype(np.float64))
+        for feature, fs in stats.items():
+            for name, value in fs.items():
+                row[f"stats/{feature}/{name}"] = np.asarray(value, dtype=np.float64).tolist()
+        path = self.spec_path(EPISODES_PATH, idx)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pylist([row]), sink)
+        _atomic_bytes(path, sink.getvalue().to_pybytes())  # the commit point of the episode
+        self.episodes.append(row)
+        self._write_summary()
+        return idx
+
+    def _index_columns(self, idx: int, first: int, n: int, task_index: int) -> dict[str, np.ndarray]:
+        return {
+            "timestamp": (np.arange(n) / self.spec.fps).astype(np.float32),
+            "frame_index": np.arange(n, dtype=np.int64),
+            "episode_index": np.full(n, idx, dtype=np.int64),
+            "index": np.arange(first, first + n, dtype=np.int64),
+            "task_index": np.full(n, task_index, dtype=np.int64),
+        }
+
+    def _write_frames(self, episode: Episode, idx: int, first: int, task_index: int) -> None:
+        n = episode.length
+        cols: dict[str, pa.Array] = {}
+        for key, names in self.spec.vectors.items():
+            flat = pa.array(np.ascontiguousarray(episode.vectors[key], dtype=np.float32).ravel())
+            cols[key] = pa.FixedSizeListArray.from_arrays(flat, len(names))
+        for key, values in self._index_columns(idx, first, n, task_index).items():
+            cols[key] = pa.array(values)
+        path = self.spec_path(DATA_PATH, idx)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.table(cols), sink)
+        _atomic_bytes(path, sink.getvalue().to_pybytes())
+
+    def _write_video(self, frames: list[np.ndarray], path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.tmp.mp4")
+        h, w = frames[0].shape[:2]
+        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*VIDEO_CODEC[0]), float(self.spec.fps), (w, h))
+        if not writer.isOpened():
+            raise DatasetError(f"OpenCV cannot write {VIDEO_CODEC[0]} video to {tmp}")
+        try:
+            for f in frames:
+                writer.write(f)
+        finally:
+            writer.release()
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    # ---- summaries, rebuilt from the rows -----------------------------------------------
+    def tasks(self) -> list[str]:
+        seen: list[str] = []
+        for r in self.episodes:
+            for t in r["tasks"]:
+                if t not in seen:
+                    seen.append(t)
+        return seen
+
+    def _task_index(self, task: str) -> int:
+        tasks = self.tasks()
+        return tasks.index(task) if task in tasks else len(tasks)
+
+    def _write_summary(self) -> None:
+        meta = self.root / "meta"
+        meta.mkdir(parents=True, exist_ok=True)
+        total_frames = self.episodes[-1]["dataset_to_index"] if self.episodes else 0
+        info = {
+            "codebase_version": CODEBASE_VERSION, "robot_type": self.spec.robot_type,
+            "total_episodes": len(self.episodes), "total_frames": total_frames, "total_tasks": len(self.tasks()),
+            "chunks_size": CHUNK_SIZE, "data_files_size_in_mb": 100, "video_files_size_in_mb": 200,
+            "fps": self.spec.fps, "splits": {"train": f"0:{len(self.episodes)}"} if self.episodes else {},
+            "data_path": DATA_PATH, "video_path": VIDEO_PATH if self.spec.cameras else None,
+            "features": self.spec.features(),
+        }
+        _atomic_bytes(meta / "info.json", json.dumps(info, indent=4).encode())
+        tasks = self.tasks()
+        frame = pd.DataFrame({"task_index": list(range(len(tasks)))}, index=pd.Index(tasks, name="task"))
+        tmp = meta / ".tasks.parquet.tmp"
+        frame.to_parquet(tmp)
+        os.replace(tmp, meta / "tasks.parquet")
+        if self.episodes:
+            _atomic_bytes(meta / "stats.json", json.dumps(self._dataset_stats(), indent=2).encode())
+
+    def _dataset_stats(self) -> dict:
+        features = {}
+        for key in self.spec.features():
+            parts = []
+            for r in self.episodes:
+                names = {k.rsplit("/", 1)[-1]: np.asarray(v) for k, v in r.items() if k.startswith(f"stats/{key}/")}
+                if names:
+                    parts.append(names)
+            if parts:
+                features[key] = {k: np.asarray(v).tolist() for k, v in _merge_stats(parts).items()}
+        return features

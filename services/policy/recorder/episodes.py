@@ -1,0 +1,82 @@
+"""When an episode starts and ends, from what the robot says it is doing.
+
+An episode is a stretch in which a source holds the lease and drives (mode `teleop`, and
+`auto` where asked): it starts with the first complete frame and ends once driving has
+stopped for `end_after_s` (the operator let go, released the lease, or the link dropped
+into `hold`). Episodes shorter than `min_frames` are dropped: a tap on the pedals is not
+a demonstration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from homie_policy.recorder.dataset import Episode
+
+
+@dataclass(frozen=True)
+class SegmentConfig:
+    modes: tuple[str, ...] = ("teleop",)
+    end_after_s: float = 0.5
+    min_frames: int = 10
+    max_frames: int | None = None  # split long sessions; None: no limit
+
+
+@dataclass
+class EpisodeBuffer:
+    task: str
+    vectors: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    images: dict[str, list[np.ndarray]] = field(default_factory=dict)
+
+    def add(self, vectors: dict[str, np.ndarray], images: dict[str, np.ndarray]) -> None:
+        for k, v in vectors.items():
+            self.vectors.setdefault(k, []).append(v)
+        for k, im in images.items():
+            self.images.setdefault(k, []).append(im)
+
+    def __len__(self) -> int:
+        return len(next(iter(self.vectors.values()), []))
+
+    def finish(self) -> Episode:
+        return Episode(self.task, {k: np.stack(v) for k, v in self.vectors.items()}, dict(self.images))
+
+
+class Segmenter:
+    """Feed it one verdict per tick: `driving` and, if so, a frame; it hands back finished episodes."""
+
+    def __init__(self, cfg: SegmentConfig, task: str) -> None:
+        self.cfg, self.task = cfg, task
+        self.current: EpisodeBuffer | None = None
+        self._idle_since: float | None = None
+        self.dropped_short = 0
+
+    def tick(self, now: float, driving: bool, frame: tuple[dict, dict] | None) -> Episode | None:
+        if driving and frame is not None:
+            self._idle_since = None
+            if self.current is None:
+                self.current = EpisodeBuffer(self.task)
+            self.current.add(*frame)
+            if self.cfg.max_frames is not None and len(self.current) >= self.cfg.max_frames:
+                return self._close()
+            return None
+        if self.current is None:
+            return None
+        if driving:  # driving, but this tick's frame was incomplete: keep the episode open
+            return None
+        self._idle_since = now if self._idle_since is None else self._idle_since
+        if now - self._idle_since >= self.cfg.end_after_s:
+            return self._close()
+        return None
+
+    def flush(self) -> Episode | None:
+        """At shutdown: the episode in progress, if long enough."""
+        return self._close() if self.current is not None else None
+
+    def _close(self) -> Episode | None:
+        buf, self.current, self._idle_since = self.current, None, None
+        if buf is None or len(buf) < self.cfg.min_frames:
+            self.dropped_short += buf is not None
+            return None
+        return buf.finish()

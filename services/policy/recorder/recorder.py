@@ -1,0 +1,122 @@
+"""The recording loop: a snapshot every 1/fps s, cut into episodes, written as they end."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import zenoh
+
+from homie_common.keys import RobotKeys
+from homie_common.profiles import RobotProfile
+from homie_common.rate import RateLoop
+from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
+from homie_policy.recorder.episodes import SegmentConfig, Segmenter
+from homie_policy.recorder.frames import FrameBuilder
+from homie_policy.recorder.live import LatestCommands, LatestStates
+from homie_video.receiver import VideoReceiver
+
+log = logging.getLogger("homie.record")
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    robot: str = "g1a"
+    task: str = "teleoperation"
+    fps: int = 10  # the paper's π_auto data rate
+    camera: str = "head"
+    size: tuple[int, int] = (640, 480)  # width, height stored; frames of another size are resized
+    fresh_s: float = 0.25  # state and command older than this: the tick is skipped
+    frame_fresh_s: float = 0.5  # and a camera frame older than this
+    episodes: int | None = None  # stop after this many saved episodes
+    segment: SegmentConfig = SegmentConfig()
+
+    def video_key(self) -> str:
+        return f"observation.images.{self.camera}"
+
+
+@dataclass
+class RecorderStats:
+    ticks: int = 0
+    frames: int = 0
+    skipped_stale: int = 0  # driving, but state, command or image was missing or old
+    saved_episodes: int = 0
+    saved_frames: int = 0
+
+
+class Recorder:
+    def __init__(self, cfg: RecorderConfig, profile: RobotProfile, session: zenoh.Session, root) -> None:
+        self.cfg, self.profile = cfg, profile
+        keys = RobotKeys(cfg.robot)
+        self.frames = FrameBuilder(profile)
+        w, h = cfg.size
+        spec = DatasetSpec(cfg.fps, profile.name, self.frames.vectors(), {cfg.video_key(): (h, w)})
+        self.writer = LeRobotWriter(root, spec)
+        if self.writer.removed_orphans:
+            log.warning("removed %d files of an episode that was being written when the recorder stopped: %s",
+                        len(self.writer.removed_orphans), ", ".join(self.writer.removed_orphans))
+        self.states = LatestStates(session, keys)
+        self.commands = LatestCommands(session, keys)
+        self.video = VideoReceiver(session, cfg.robot, cfg.camera)
+        self.segmenter = Segmenter(cfg.segment, cfg.task)
+        self.stats = RecorderStats()
+
+    def _snapshot(self, now: float) -> tuple[bool, tuple[dict, dict] | None]:
+        """(driving, frame or None): what one tick sees."""
+        st = self.states.latest()
+        if st is None or now - st.t_mono > self.cfg.fresh_s:
+            return False, None
+        state = st.value
+        self.frames.check(state)
+        driving = state.mode in self.cfg.segment.modes and state.lease_holder is not None
+        if not driving:
+            return False, None
+        cmd = self.commands.of(state.lease_holder)
+        img = self.video.latest()
+        img_age = time.time_ns() - img.t_received_ns if img is not None else None
+        if cmd is None or now - cmd.t_mono > self.cfg.fresh_s or img is None or img.image is None \
+                or img_age > self.cfg.frame_fresh_s * 1e9:
+            self.stats.skipped_stale += 1
+            return True, None
+        image = img.image
+        w, h = self.cfg.size
+        if image.shape[1] != w or image.shape[0] != h:
+            image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+        return True, (self.frames.build(state, cmd.value), {self.cfg.video_key(): np.ascontiguousarray(image)})
+
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> RecorderStats:
+        loop = RateLoop(self.cfg.fps, stop=stop)
+        t_end = None if duration_s is None else time.monotonic() + duration_s
+        while loop.wait():
+            now = time.monotonic()
+            if t_end is not None and now >= t_end:
+                break
+            driving, frame = self._snapshot(now)
+            self.stats.ticks += 1
+            self.stats.frames += frame is not None
+            episode = self.segmenter.tick(now, driving, frame)
+            if episode is not None and self._save(episode):
+                break
+        last = self.segmenter.flush()
+        if last is not None:
+            self._save(last)
+        return self.stats
+
+    def _save(self, episode) -> bool:
+        """Write it; True once the asked number of episodes is saved."""
+        t0 = time.monotonic()
+        idx = self.writer.append(episode)
+        self.stats.saved_episodes += 1
+        self.stats.saved_frames += episode.length
+        log.info("episode %d saved: %d frames (%.1f s) in %.2f s", idx, episode.length, episode.length / self.cfg.fps,
+                 time.monotonic() - t0)
+        return self.cfg.episodes is not None and self.stats.saved_episodes >= self.cfg.episodes
+
+    def close(self) -> None:
+        self.video.close()
+        self.commands.close()
+        self.states.close()

@@ -1,0 +1,96 @@
+"""The LeRobotDataset v3 writer: what it writes reads back, and a crash leaves no half episode."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from homie_policy.recorder.dataset import DatasetError, DatasetSpec, Episode, LeRobotWriter
+
+SPEC = DatasetSpec(10, "unitree_g1", {"observation.state": ["a", "b"], "action": ["x", "y", "z"]},
+                   {"observation.images.head": (48, 64)})
+
+
+def episode(n, seed, task="pick"):
+    rng = np.random.default_rng(seed)
+    frames = [np.full((48, 64, 3), (7 * i) % 250, np.uint8) for i in range(n)]
+    return Episode(task, {"observation.state": rng.normal(size=(n, 2)), "action": rng.normal(size=(n, 3))},
+                   {"observation.images.head": frames})
+
+
+def test_episodes_read_back_with_continuous_indices_and_exact_stats(tmp_path):
+    w = LeRobotWriter(tmp_path, SPEC)
+    eps = [episode(12, 0), episode(7, 1, task="place")]
+    assert [w.append(e) for e in eps] == [0, 1]
+    info = json.loads((tmp_path / "meta/info.json").read_text())
+    assert info["total_episodes"] == 2 and info["total_frames"] == 19 and info["total_tasks"] == 2
+    assert info["splits"] == {"train": "0:2"} and info["codebase_version"] == "v3.0"
+    data = [pq.read_table(tmp_path / f"data/chunk-000/file-00{i}.parquet").to_pydict() for i in range(2)]
+    assert data[1]["index"] == list(range(12, 19)) and data[1]["frame_index"] == list(range(7))
+    assert data[1]["episode_index"] == [1] * 7 and data[1]["task_index"] == [1] * 7
+    np.testing.assert_allclose(np.array(data[0]["action"]), eps[0].vectors["action"], rtol=1e-6)
+    np.testing.assert_allclose(data[1]["timestamp"], np.arange(7) / 10, atol=1e-6)
+    rows = [pq.read_table(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet").to_pylist()[0] for i in range(2)]
+    assert (rows[1]["dataset_from_index"], rows[1]["dataset_to_index"], rows[1]["length"]) == (12, 19, 7)
+    assert rows[1]["videos/observation.images.head/to_timestamp"] == pytest.approx(0.7)
+    tasks = pd.read_parquet(tmp_path / "meta/tasks.parquet")
+    assert list(tasks.index) == ["pick", "place"] and list(tasks["task_index"]) == [0, 1]
+    stats = json.loads((tmp_path / "meta/stats.json").read_text())
+    both = np.concatenate([e.vectors["action"] for e in eps])
+    np.testing.assert_allclose(stats["action"]["mean"], both.mean(0), rtol=1e-9)
+    np.testing.assert_allclose(stats["action"]["std"], both.std(0), rtol=1e-9)
+    assert stats["action"]["count"] == [19] and np.array(stats["observation.images.head"]["mean"]).shape == (3, 1, 1)
+
+
+def test_video_has_one_frame_per_row(tmp_path):
+    w = LeRobotWriter(tmp_path, SPEC)
+    w.append(episode(15, 2))
+    cap = cv2.VideoCapture(str(tmp_path / "videos/observation.images.head/chunk-000/file-000.mp4"))
+    frames = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(f)
+    assert len(frames) == 15 and frames[0].shape == (48, 64, 3)
+    assert abs(float(frames[3].mean()) - 21) < 3  # the 4th frame's grey level came through the codec
+
+
+def test_reopening_extends_and_removes_what_a_crash_left_half_written(tmp_path):
+    w = LeRobotWriter(tmp_path, SPEC)
+    w.append(episode(5, 3))
+    # A crash after episode 1's frames and video were renamed, before its row was:
+    (tmp_path / "data/chunk-000/file-001.parquet").write_bytes(b"half an episode")
+    (tmp_path / "videos/observation.images.head/chunk-000/file-001.mp4").write_bytes(b"x")
+    (tmp_path / "meta/episodes/chunk-000/.file-001.parquet.tmp").write_bytes(b"y")
+    again = LeRobotWriter(tmp_path, SPEC)
+    assert sorted(again.removed_orphans) == ["data/chunk-000/file-001.parquet",
+                                             "meta/episodes/chunk-000/.file-001.parquet.tmp",
+                                             "videos/observation.images.head/chunk-000/file-001.mp4"]
+    assert again.append(episode(4, 4)) == 1
+    assert json.loads((tmp_path / "meta/info.json").read_text())["total_frames"] == 9
+    assert pq.read_table(tmp_path / "data/chunk-000/file-001.parquet").num_rows == 4
+
+
+def test_a_different_recording_is_refused(tmp_path):
+    LeRobotWriter(tmp_path, SPEC).append(episode(3, 5))
+    other = DatasetSpec(10, "unitree_g1", {"observation.state": ["a"], "action": ["x", "y", "z"]},
+                        {"observation.images.head": (48, 64)})
+    with pytest.raises(DatasetError, match="features differ"):
+        LeRobotWriter(tmp_path, other)
+    with pytest.raises(DatasetError, match="fps"):
+        LeRobotWriter(tmp_path, DatasetSpec(30, SPEC.robot_type, SPEC.vectors, SPEC.cameras))
+
+
+def test_bad_episodes_are_refused_before_anything_is_written(tmp_path):
+    w = LeRobotWriter(tmp_path, SPEC)
+    bad = episode(4, 6)
+    bad.vectors["action"] = bad.vectors["action"][:, :2]
+    with pytest.raises(ValueError, match="action"):
+        w.append(bad)
+    assert not (tmp_path / "data").exists() and w.episodes == []

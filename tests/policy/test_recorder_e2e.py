@@ -1,0 +1,126 @@
+"""homie-record with real processes: two driven stretches become two episodes, and a
+recorder killed mid-episode leaves the earlier episodes readable and extendable."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+
+import cv2
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from tests.e2e.procs import Proc, StateRecorder, cockpit, console_script, robot
+
+pytestmark = pytest.mark.e2e
+ZERO = "0,0,0,0,0,0,0"
+POSES = {
+    "zero": (ZERO, ZERO),
+    "a": ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.6,-0.3,-0.2,0.9,-0.3,0.2,0.2"),
+    "b": ("-0.2,0.8,-0.3,1.3,-0.4,-0.3,0.3", "0.3,-0.5,0.4,0.6,0.5,-0.2,-0.3"),
+}
+
+
+def script(tmp_path, start, name, seconds=4.5):
+    """Start where the arms are (the engage gate refuses a jump), then move to `name`."""
+    (l0, r0), (left, right) = POSES[start], POSES[name]
+    path = tmp_path / f"{start}-{name}.txt"
+    path.write_text(f"0 left_arm={l0} right_arm={r0}\n1.0 left_arm={left} right_arm={right}\n{seconds}\n")
+    return path
+
+
+def pose(name):
+    return np.array([float(x) for side in POSES[name] for x in side.split(",")], dtype=np.float32)
+
+
+def recorder(port, out, log, *extra):
+    return Proc([console_script("homie-record"), "--connect", f"tcp/127.0.0.1:{port}", "--out", str(out),
+                 "--task", "hold a pose", "--min-frames", "5", "--duration", "90", *extra], log)
+
+
+def drive(port, tmp_path, start, name):
+    c = cockpit(port, tmp_path / f"cockpit-{name}.log", "--input", "script", str(script(tmp_path, start, name)))
+    assert c.wait(timeout=40) == 0, c.output()
+
+
+def saved(out) -> int:
+    try:
+        return json.loads((out / "meta/info.json").read_text())["total_episodes"]
+    except (OSError, ValueError):
+        return 0
+
+
+def wait_saved(out, n, timeout=15.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if saved(out) >= n:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.fixture
+def stack(tmp_path, port):
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
+                 tmp_path / "video.log")
+    try:
+        rec.wait_ready(r)
+        yield port
+    finally:
+        video.stop()
+        rec.close()
+        r.stop()
+
+
+def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_saved(stack, tmp_path):
+    port, out = stack, tmp_path / "dataset"
+    rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--stats-json", str(tmp_path / "r.json"))
+    time.sleep(1.0)
+    drive(port, tmp_path, "zero", "a")
+    assert wait_saved(out, 1), rec.output()
+    drive(port, tmp_path, "a", "b")
+    assert rec.wait(timeout=20) == 0, rec.output()  # it stops by itself after 2 episodes
+
+    info = json.loads((out / "meta/info.json").read_text())
+    assert info["total_episodes"] == 2
+    names = info["features"]["action"]["names"]
+    arm = [i for i, n in enumerate(names) if "shoulder" in n or "elbow" in n or "wrist" in n]
+    assert len(arm) == 14
+    total = 0
+    for ep, name in enumerate("ab"):
+        data = pq.read_table(out / f"data/chunk-000/file-00{ep}.parquet").to_pydict()
+        n = len(data["index"])
+        assert n >= 20  # about 3 s of driving at 10 fps
+        assert data["index"][0] == total and data["episode_index"] == [ep] * n
+        total += n
+        action = np.array(data["action"])[:, arm]
+        state = np.array(data["observation.state"])[:, :14]
+        np.testing.assert_allclose(action[-5:], np.tile(pose(name), (5, 1)), atol=1e-6)  # what was sent
+        assert np.abs(state[-1] - pose(name)).max() < 0.05  # what the arms did
+        cap = cv2.VideoCapture(str(out / f"videos/observation.images.head/chunk-000/file-00{ep}.mp4"))
+        frames = 0
+        while cap.read()[0]:
+            frames += 1
+        assert frames == n
+    assert info["total_frames"] == total
+
+    # Killed in the middle of an episode: the two saved ones stay, and recording goes on after.
+    rec = recorder(port, out, tmp_path / "record2.log")
+    time.sleep(1.0)
+    c = cockpit(port, tmp_path / "cockpit-c.log", "--input", "script", str(script(tmp_path, "b", "a", seconds=8)))
+    time.sleep(4.0)
+    rec.p.send_signal(signal.SIGKILL)
+    rec.p.wait(5)
+    c.stop()
+    assert saved(out) == 2
+    rec = recorder(port, out, tmp_path / "record3.log", "--episodes", "1")
+    time.sleep(1.0)
+    drive(port, tmp_path, "a", "b")
+    assert rec.wait(timeout=20) == 0, rec.output()
+    info = json.loads((out / "meta/info.json").read_text())
+    assert info["total_episodes"] == 3 and info["splits"] == {"train": "0:3"}
+    assert pq.read_table(out / "data/chunk-000/file-002.parquet").to_pydict()["index"][0] == total
