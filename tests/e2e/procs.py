@@ -72,8 +72,9 @@ def cockpit(port: int, log: Path, *extra: str, robot_id: str = "g1a") -> Proc:
 class StateRecorder:
     """Records every state message with its arrival time (wall clock, ns)."""
 
-    def __init__(self, port: int, robot_id: str = "g1a") -> None:
-        self.session = open_session(ZenohOptions(connect=[f"tcp/127.0.0.1:{port}"]))
+    def __init__(self, port: int, robot_id: str = "g1a", config_file: Path | None = None) -> None:
+        opts = ZenohOptions(config_file=config_file) if config_file else ZenohOptions(connect=[f"tcp/127.0.0.1:{port}"])
+        self.session = open_session(opts)
         self.states: list[tuple[int, RobotState]] = []
         self.joint_names: list[str] | None = None
         self._lock = threading.Lock()
