@@ -12,6 +12,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import logging
+import termios
 import threading
 import time
 from collections.abc import Callable
@@ -143,7 +144,7 @@ class BoardReader:
                 self._stop.wait(c.reopen_every_s)
                 continue
             self.opens += 1
-            with contextlib.suppress(serial.SerialException, OSError):
+            with contextlib.suppress(serial.SerialException, OSError, termios.error):  # tcflush on a gone device
                 port.reset_input_buffer()  # bytes queued while nobody read are old news
             self.decoder.reset()
             if self.state != "ok":
@@ -151,7 +152,7 @@ class BoardReader:
             self.state, self.error = "ok", None
             try:
                 self._read(port)
-            except (serial.SerialException, OSError) as e:
+            except (serial.SerialException, OSError, termios.error) as e:
                 self._lost(f"{c.port}: {e}")
             finally:
                 with contextlib.suppress(Exception):

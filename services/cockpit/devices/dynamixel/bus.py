@@ -27,6 +27,7 @@ from homie_cockpit.devices.dynamixel.angles import signed32
 from homie_cockpit.devices.dynamixel.errors import BusLost, ExoError, ServoSilent, WrongBaud
 from homie_cockpit.devices.dynamixel.port import (
     FTDI_DEFAULT_LATENCY_MS,
+    PORT_ERRORS,
     WaitingPort,
     close_port,
     open_port,
@@ -145,7 +146,7 @@ class BusReader:
                 if counts is None:
                     self._failed_read()
                     continue
-            except OSError as e:  # pyserial's SerialException is an OSError: the device went away
+            except PORT_ERRORS as e:  # the device went away
                 self._lost(e)
                 continue
             now = time.monotonic()
@@ -248,7 +249,7 @@ class BusReader:
         port = self._open(self.cfg.baud)
         try:
             found, missing = self._ping_all(port)
-        except OSError as e:
+        except PORT_ERRORS as e:
             close_port(port)
             raise BusLost(f"bus {self.cfg.port} failed while probing ({e})") from None
         if not found:
@@ -299,7 +300,7 @@ class BusReader:
                     _, res, _ = self._ph.ping(port, i)
                     if res == COMM_SUCCESS:
                         return f"{msg} (servo {i} answers at {baud} baud: use --baud {baud} or run setup)"
-            except OSError:
+            except PORT_ERRORS:
                 return msg
             finally:
                 close_port(port)
@@ -333,7 +334,7 @@ class BusReader:
             return BusLost(f"bus {self.cfg.port} lost (device gone); reopening every {self.reopen_every_s:g} s")
         try:
             found, missing = self._ping_all(self._port)
-        except OSError as e:
+        except PORT_ERRORS as e:
             self._drop_port()
             return BusLost(f"bus {self.cfg.port} lost ({e}); reopening every {self.reopen_every_s:g} s")
         if not found:

@@ -17,11 +17,16 @@ from __future__ import annotations
 import contextlib
 import os
 import select
+import termios
 from pathlib import Path
 
 from dynamixel_sdk import PortHandler
 
 FTDI_DEFAULT_LATENCY_MS = 16
+# What a serial device that vanished mid-call raises: pyserial's SerialException is an
+# OSError, but its input flush goes to termios.tcflush, which raises termios.error (not an
+# OSError) on an unplugged adapter; missing it killed the reader thread.
+PORT_ERRORS: tuple[type[BaseException], ...] = (OSError, termios.error)
 SDK_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
              1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)
 
