@@ -1,0 +1,78 @@
+"""A recorded dataset (homie-record's LeRobot v3 folder) as training arrays.
+
+Images are decoded from the episode videos and shrunk to the model's input size once, so
+training never touches a codec; each frame's target is the chunk of the next `chunk`
+actions of its episode, padded with the last one and masked.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pyarrow.parquet as pq
+
+
+@dataclass
+class DemoArrays:
+    images: np.ndarray  # [N, H, W, 3] uint8, RGB
+    state: np.ndarray  # [N, S] float32
+    action: np.ndarray  # [N, A] float32
+    episode: np.ndarray  # [N] int64
+    state_names: list[str]
+    action_names: list[str]
+    fps: int
+    camera_key: str
+
+    def chunks(self, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+        """([N, chunk, A] future actions, [N, chunk] mask of the real ones)."""
+        n = len(self.action)
+        idx = np.arange(n)[:, None] + np.arange(chunk)[None, :]
+        last = np.zeros(n, dtype=np.int64)
+        for e in np.unique(self.episode):
+            rows = np.flatnonzero(self.episode == e)
+            last[rows] = rows[-1]
+        valid = idx <= last[:, None]
+        idx = np.minimum(idx, last[:, None])
+        return self.action[idx], valid
+
+
+def _frames(path: Path, n: int, size: tuple[int, int]) -> np.ndarray:
+    cap = cv2.VideoCapture(str(path))
+    out = []
+    while len(out) < n:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        out.append(cv2.cvtColor(cv2.resize(bgr, size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB))
+    cap.release()
+    if len(out) != n:
+        raise ValueError(f"{path}: {len(out)} video frames for {n} rows")
+    return np.stack(out)
+
+
+def load_demos(root: Path, size: tuple[int, int] = (96, 72)) -> DemoArrays:
+    """`size` is (width, height) of the model's input."""
+    root = Path(root)
+    info = json.loads((root / "meta/info.json").read_text())
+    feats = info["features"]
+    cams = [k for k, v in feats.items() if v["dtype"] == "video"]
+    if len(cams) != 1:
+        raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
+    camera_key = cams[0]
+    images, state, action, episode = [], [], [], []
+    for ep in range(info["total_episodes"]):
+        loc = {"chunk_index": ep // info["chunks_size"], "file_index": ep % info["chunks_size"]}
+        table = pq.read_table(root / info["data_path"].format(**loc)).to_pydict()
+        n = len(table["index"])
+        state.append(np.asarray(table["observation.state"], dtype=np.float32))
+        action.append(np.asarray(table["action"], dtype=np.float32))
+        episode.append(np.full(n, ep))
+        images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
+    if not state:
+        raise ValueError(f"{root}: no episodes recorded yet")
+    return DemoArrays(np.concatenate(images), np.concatenate(state), np.concatenate(action), np.concatenate(episode),
+                      feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key)

@@ -1,0 +1,114 @@
+"""Behaviour cloning of the chunk policy on recorded demonstrations, on CPU or GPU.
+
+L1 between predicted and demonstrated chunks in normalized units, masked past the end of
+each episode; AdamW. Writes the checkpoint (weights, config, normalization and feature
+names in one file), a CSV of the loss and its plot; a progress bar shows steps per second.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from homie_policy.auto.data import DemoArrays, load_demos
+from homie_policy.auto.model import ChunkPolicy, PolicyConfig
+
+CHECKPOINT = "policy.pt"
+STD_FLOOR = 1e-2  # a joint that never moved in the demos must not blow up its normalized value
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    steps: int = 2000
+    batch: int = 32
+    lr: float = 3e-4
+    weight_decay: float = 1e-4
+    chunk: int = 10
+    seed: int = 0
+    device: str = "cuda" if torch.cuda.is_available() else "cpu"
+    threads: int | None = None  # CPU threads for torch; 1 on a busy 2-core machine (2 ran 10x slower here)
+    image_size: tuple[int, int] = (96, 72)  # width, height fed to the model
+
+
+def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return x.mean(0), np.maximum(x.std(0), STD_FLOOR)
+
+
+def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: bool = True) -> dict:
+    torch.manual_seed(cfg.seed)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    rng = np.random.default_rng(cfg.seed)
+    demos: DemoArrays = load_demos(dataset, cfg.image_size)
+    targets, mask = demos.chunks(cfg.chunk)
+    pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
+                        width=demos.images.shape[2], height=demos.images.shape[1])
+    model = ChunkPolicy(pcfg).to(cfg.device)
+    s_mean, s_std = _stats(demos.state)
+    a_mean, a_std = _stats(demos.action)
+    model.set_normalization(s_mean, s_std, a_mean, a_std)
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    dev = cfg.device
+    images, state = torch.from_numpy(demos.images).to(dev), torch.from_numpy(demos.state).to(dev)
+    target = torch.from_numpy(((targets - a_mean) / a_std).astype(np.float32)).to(dev)
+    weight = torch.from_numpy(mask.astype(np.float32)).to(dev)[..., None]
+    out.mkdir(parents=True, exist_ok=True)
+    rows, t0 = [], time.monotonic()
+    bar = Progress(TextColumn("π_auto"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
+                   TextColumn("loss {task.fields[loss]:.4f}"), TextColumn("{task.fields[rate]:.0f} steps/s"),
+                   TimeRemainingColumn(), disable=not progress)
+    with bar:
+        task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
+        for step in range(1, cfg.steps + 1):
+            idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
+            pred = model.forward_normalized(images[idx], state[idx])
+            loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            if step % 10 == 0 or step == cfg.steps:
+                rows.append((step, loss.item(), time.monotonic() - t0))
+                bar.update(task, completed=step, loss=loss.item(), rate=step / max(1e-9, time.monotonic() - t0))
+    torch.save({"config": pcfg.to_dict(), "state_dict": model.state_dict(), "state_names": demos.state_names,
+                "action_names": demos.action_names, "fps": demos.fps, "camera_key": demos.camera_key,
+                "train": asdict(cfg), "frames": int(len(state)), "episodes": int(demos.episode.max() + 1)},
+               out / CHECKPOINT)
+    with open(out / "loss.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "loss", "seconds"])
+        w.writerows(rows)
+    summary = {"final_loss": rows[-1][1], "first_loss": rows[0][1], "steps": cfg.steps, "frames": int(len(state)),
+               "seconds": rows[-1][2], "device": dev}
+    (out / "train.json").write_text(json.dumps(summary, indent=2))
+    _plot(rows, out / "loss.png")
+    return summary
+
+
+def _plot(rows, path: Path) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot([r[0] for r in rows], [r[1] for r in rows])
+    ax.set_yscale("log"), ax.set_xlabel("step"), ax.set_ylabel("L1 loss (normalized)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def load_policy(path: Path, device: str = "cpu") -> tuple[ChunkPolicy, dict]:
+    ckpt = torch.load(Path(path) / CHECKPOINT if Path(path).is_dir() else path, map_location=device, weights_only=True)
+    model = ChunkPolicy(PolicyConfig(**ckpt["config"]))
+    model.load_state_dict(ckpt["state_dict"])
+    return model.eval().to(device), ckpt

@@ -1,0 +1,82 @@
+"""The flywheel in simulation: two scripted demonstrations recorded by homie-record, π_auto
+trained on them by homie-train-auto, then homie-policy drives the robot there by itself
+as a SOURCE_AUTO lease holder."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from tests.e2e.procs import Proc, StateRecorder, cockpit, console_script, robot
+
+pytestmark = pytest.mark.e2e
+ZERO = "0,0,0,0,0,0,0"
+REACH = ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.6,-0.3,-0.2,0.9,-0.3,0.2,0.2")
+TARGET = np.array([float(x) for side in REACH for x in side.split(",")])
+
+
+def run_script(port, tmp_path, name, text):
+    path = tmp_path / f"{name}.txt"
+    path.write_text(text)
+    c = cockpit(port, tmp_path / f"{name}.log", "--input", "script", str(path))
+    assert c.wait(timeout=40) == 0, c.output()
+
+
+def demo(port, tmp_path, k, out):
+    rec = Proc([console_script("homie-record"), "--connect", f"tcp/127.0.0.1:{port}", "--out", str(out),
+                "--task", "reach", "--episodes", "1", "--min-frames", "5", "--duration", "60"],
+               tmp_path / f"record{k}.log")
+    time.sleep(1.0)
+    run_script(port, tmp_path, f"demo{k}",
+               f"0 left_arm={ZERO} right_arm={ZERO}\n1.5 left_arm={REACH[0]} right_arm={REACH[1]}\n4.0\n")
+    assert rec.wait(timeout=20) == 0, rec.output()
+
+
+def reset(port, tmp_path, k):
+    run_script(port, tmp_path, f"reset{k}",
+               f"0 left_arm={REACH[0]} right_arm={REACH[1]}\n1.0 left_arm={ZERO} right_arm={ZERO}\n2.5\n")
+
+
+def arms(state, rec):
+    names = rec.joint_names
+    idx = [names.index(n) for n in names if "shoulder" in n or "elbow" in n or "wrist" in n]
+    return np.asarray(state.q)[idx]
+
+
+def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path, port):
+    r = robot(port, tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
+                 tmp_path / "video.log")
+    data, ckpt = tmp_path / "demos", tmp_path / "pi_auto"
+    try:
+        rec.wait_ready(r)
+        for k in range(2):
+            if k:
+                reset(port, tmp_path, k)
+            demo(port, tmp_path, k, data)
+        trained = Proc([console_script("homie-train-auto"), "--dataset", str(data), "--out", str(ckpt), "--steps",
+                        "150", "--batch", "16", "--threads", "1", "--no-progress"], tmp_path / "train.log")
+        assert trained.wait(timeout=240) == 0, trained.output()
+        summary = json.loads((ckpt / "train.json").read_text())
+        assert summary["final_loss"] < 0.5 * summary["first_loss"]
+        reset(port, tmp_path, 9)
+        start = rec.latest()
+        assert np.abs(arms(start, rec)).max() < 0.1  # back at rest before π_auto starts
+        stats = tmp_path / "policy.json"
+        pol = Proc([console_script("homie-policy"), "--checkpoint", str(ckpt), "--connect", f"tcp/127.0.0.1:{port}",
+                    "--duration", "7", "--stats-json", str(stats)], tmp_path / "policy.log")
+        driven = rec.wait_for(lambda s: s.lease_auto and s.mode == "auto", timeout=30)
+        assert driven is not None, pol.output()
+        assert pol.wait(timeout=40) == 0, pol.output()
+        reached = [s for s in rec.snapshot() if s.lease_auto and s.mode == "auto"]
+        closest = min(np.abs(arms(s, rec) - TARGET).max() for s in reached)
+        assert closest < 0.15, f"π_auto got within {closest:.3f} rad of the demonstrated pose"
+        assert json.loads(stats.read_text())["inferences"] >= 20
+    finally:
+        video.stop()
+        rec.close()
+        r.stop()
