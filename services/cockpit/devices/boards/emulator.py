@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from homie_cockpit.devices.boards import framing
+from homie_cockpit.devices.child import die_with_parent, stop_child
 
 Payload = Callable[[float], Sequence[int]]
 
@@ -216,27 +217,14 @@ class ForkedEmulator:
         return self._proc is not None and self._proc.is_alive()
 
     def stop(self) -> None:
-        if self._proc is not None:
-            self._proc.terminate()
-            self._proc.join(timeout=5.0)
-            if self._proc.is_alive():
-                self._proc.kill()
-                self._proc.join()
-            self._proc = None
+        stop_child(self._proc)
+        self._proc = None
 
     def __enter__(self) -> ForkedEmulator:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
-
-
-def die_with_parent() -> None:
-    """Linux: SIGTERM this process when its parent dies, so a killed host leaves no emulator behind."""
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
 
 
 def _child(factory: Callable[[], object], conn) -> None:

@@ -14,7 +14,6 @@ and its pose 1 becomes the start pose `ExoArms` checks at every start.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -29,6 +28,7 @@ import numpy as np
 from homie_cockpit.devices.dynamixel.angles import JOINT_NAMES, N_JOINTS, QUARTER, RAD_PER_COUNT, AngleMap
 from homie_cockpit.devices.dynamixel.errors import CalibrationError
 from homie_cockpit.devices.dynamixel.exo import ExoArms
+from homie_cockpit.devices.stored import load_json, save_json
 
 FORMAT = "homie-exo-calibration"
 VERSION = 1
@@ -156,21 +156,11 @@ def calibration_path(serial: str, directory: str | Path | None = None) -> Path:
 
 
 def save(cal: ExoCalibration, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(cal.to_json(), indent=2) + "\n")
-    os.replace(tmp, path)  # never a half-written calibration
-    return path
+    return save_json(path, cal.to_json())
 
 
 def load(path: str | Path) -> ExoCalibration:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CalibrationError(f"no exoskeleton calibration at {path}: run the calibration first") from None
-    except (OSError, ValueError) as e:
-        raise CalibrationError(f"{path}: unreadable ({e})") from None
+    data = load_json(path, CalibrationError, "exoskeleton calibration (run the calibration first)")
     return ExoCalibration.from_json(data, str(path))
 
 

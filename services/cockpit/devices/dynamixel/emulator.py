@@ -32,6 +32,7 @@ import tty
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from homie_cockpit.devices.child import die_with_parent, stop_child
 from homie_cockpit.devices.dynamixel import control_table as ct
 from homie_cockpit.devices.dynamixel import protocol as p
 from homie_cockpit.devices.dynamixel.motion import Motion, fixed_counts
@@ -404,13 +405,8 @@ class EmulatorProcess:
         return self
 
     def stop(self) -> None:
-        if self._proc is not None:
-            self._proc.terminate()
-            self._proc.join(timeout=5.0)
-            if self._proc.is_alive():
-                self._proc.kill()
-                self._proc.join()
-            self._proc = None
+        stop_child(self._proc)
+        self._proc = None
 
     def __enter__(self) -> EmulatorProcess:
         return self.start()
@@ -420,10 +416,7 @@ class EmulatorProcess:
 
 
 def _serve_child(config: EmulatorConfig, motion: Motion | None, conn) -> None:
-    with contextlib.suppress(Exception):  # a killed host must not leave the emulator running
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    die_with_parent()  # a killed host must not leave the emulator running
     emu = ServoChainEmulator(config, motion).open()
     signal.signal(signal.SIGTERM, lambda *_: emu.stop())
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when we stop

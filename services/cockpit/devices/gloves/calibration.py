@@ -15,8 +15,6 @@ the board's USB serial (a pty gets a configured key), beside the exoskeleton's.
 
 from __future__ import annotations
 
-import json
-import os
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +27,7 @@ import numpy as np
 from homie_cockpit.devices.dynamixel.calibration import calibration_dir
 from homie_cockpit.devices.gloves.channels import CHANNEL_NAMES, CHANNELS, N_CHANNELS, YAW_CHANNELS
 from homie_cockpit.devices.gloves.curve import DEFAULT_KAPPA, ChannelCurve, fit_kappa
+from homie_cockpit.devices.stored import load_json, save_json
 
 FORMAT = "homie-glove-calibration"
 VERSION = 1
@@ -160,21 +159,11 @@ def calibration_path(side: str, serial: str, directory: str | Path | None = None
 
 
 def save(cal: GloveCalibration, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(cal.to_json(), indent=2) + "\n")
-    os.replace(tmp, path)
-    return path
+    return save_json(path, cal.to_json())
 
 
 def load(path: str | Path) -> GloveCalibration:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise GloveCalibrationError(f"no glove calibration at {path}: run `homie-cockpit calibrate gloves`") from None
-    except (OSError, ValueError) as e:
-        raise GloveCalibrationError(f"{path}: unreadable ({e})") from None
+    data = load_json(path, GloveCalibrationError, "glove calibration (run `homie-cockpit calibrate gloves`)")
     return GloveCalibration.from_json(data, str(path))
 
 

@@ -6,8 +6,6 @@ counts is refused by name: a pot slipped on its shaft, or a pedal not pressed.
 
 from __future__ import annotations
 
-import json
-import os
 import re
 from datetime import UTC, datetime
 from pathlib import Path
@@ -16,6 +14,7 @@ import numpy as np
 
 from homie_cockpit.devices.dynamixel.calibration import calibration_dir
 from homie_cockpit.devices.pedals.mapping import PEDAL_NAMES, PedalCalibration
+from homie_cockpit.devices.stored import load_json, save_json
 
 FORMAT = "homie-pedal-calibration"
 VERSION = 1
@@ -39,24 +38,14 @@ def calibration_path(serial: str, directory: str | Path | None = None) -> Path:
 
 
 def save(cal: PedalCalibration, serial: str, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
     doc = {"format": FORMAT, "version": VERSION, "serial": serial,
            "created": datetime.now(UTC).isoformat(timespec="seconds"),
            "pedals": [{"name": n, "rest": r, "full": f} for n, r, f in zip(PEDAL_NAMES, cal.rest, cal.full)]}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    os.replace(tmp, path)
-    return path
+    return save_json(path, doc)
 
 
 def load(path: str | Path) -> PedalCalibration:
-    path = Path(path)
-    try:
-        d = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise PedalCalibrationError(f"no pedal calibration at {path}: run `homie-cockpit calibrate pedals`") from None
-    except (OSError, ValueError) as e:
-        raise PedalCalibrationError(f"{path}: unreadable ({e})") from None
+    d = load_json(path, PedalCalibrationError, "pedal calibration (run `homie-cockpit calibrate pedals`)")
     if d.get("format") != FORMAT or d.get("version") != VERSION:
         raise PedalCalibrationError(f"{path}: not a v{VERSION} pedal calibration")
     try:

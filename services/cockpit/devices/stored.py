@@ -1,0 +1,31 @@
+"""Calibration files: written whole or not at all, read with an error that says what to run.
+
+Every device keeps its calibration as one JSON document per device; these two functions
+are the only way they touch the disk, so a crash mid-write never leaves half a file and a
+missing file always names the command that makes it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+
+def save_json(path: Path, doc: dict) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    os.replace(tmp, path)  # never a half-written calibration
+    return path
+
+
+def load_json(path: str | Path, error: type[Exception], missing: str) -> dict:
+    """The document at `path`; `error(...)` naming `missing` (what to run) when there is none."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"no {missing} at {path}") from None
+    except (OSError, ValueError) as e:
+        raise error(f"{path}: unreadable ({e})") from None
