@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe, machine_info  # noqa: E402
 
 from homie_common.session import ZenohOptions, open_session  # noqa: E402
-from homie_video.receiver import ReceivedFrame, VideoReceiver  # noqa: E402
+from homie_common.video import ReceivedFrame, VideoReceiver  # noqa: E402
 from homie_video.sources.pattern import decode_pattern_stamp  # noqa: E402
 
 BIN = Path(sys.executable).parent

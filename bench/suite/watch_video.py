@@ -19,7 +19,7 @@ from homie_common.session import ZenohOptions, open_session
 
 
 def main() -> None:
-    from homie_video.receiver import VideoReceiver
+    from homie_common.video import VideoReceiver
 
     cfg, seconds, out = Path(sys.argv[1]), float(sys.argv[2]), Path(sys.argv[3])
     robot = sys.argv[4] if len(sys.argv) > 4 else "g1a"

@@ -188,7 +188,7 @@ def _start_web(args, cockpit, session):
 
     host, port = parse_host_port(args.web)
     try:
-        from homie_video.receiver import VideoReceiver
+        from homie_common.video import VideoReceiver
     except ImportError:
         log.warning("homie_video is not installed: the page shows no video")
         video = None

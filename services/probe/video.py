@@ -25,7 +25,7 @@ import zenoh
 
 from homie_probe.latency import pct
 from homie_probe.until import listen_until
-from homie_video.receiver import ReceivedFrame, VideoReceiver
+from homie_common.video import ReceivedFrame, VideoReceiver
 from homie_video.sources.pattern import decode_pattern_stamp
 
 STAGES = ("capture_to_encode_start", "encode_start_to_encoded", "encoded_to_received", "received_to_decoded",

@@ -1,6 +1,6 @@
 """JPEG encoding and the frame publisher, which knows whether anyone is watching.
 
-The payload is the JPEG alone and the metadata rides in the attachment (wire.py), so a
+The payload is the JPEG alone and the metadata rides in the attachment (homie_common.frames), so a
 browser can show the payload as it is. The publisher uses the VIDEO QoS (DATA_LOW,
 DROP): under congestion a frame is dropped, commands are never held up behind it. Its
 matching listener tells the service when nobody subscribes, and then nothing is encoded.
@@ -19,7 +19,7 @@ import zenoh
 
 from homie_common import qos
 from homie_video.sources.base import Frame
-from homie_video.wire import FrameMeta
+from homie_common.frames import FrameMeta
 
 
 class EncodeError(RuntimeError):

@@ -12,9 +12,9 @@ import pytest
 from homie_common.keys import RobotKeys
 from homie_common.session import ZenohOptions, open_session
 from homie_video.publisher import FramePublisher
-from homie_video.receiver import VideoReceiver
+from homie_common.video import VideoReceiver
 from homie_video.sources.pattern import PatternSource, decode_pattern_stamp
-from homie_video.wire import FrameMeta
+from homie_common.frames import FrameMeta
 from tests.video.helpers import jpeg, listening_session, video, wait_until
 
 KEY = RobotKeys("g1a").video("head")

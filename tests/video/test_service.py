@@ -11,7 +11,7 @@ import pytest
 from homie_common.session import ShutdownSignal, ZenohOptions, open_session
 from homie_video.capture import LatestFrame
 from homie_video.config import VideoConfig
-from homie_video.receiver import VideoReceiver
+from homie_common.video import VideoReceiver
 from homie_video.service import VideoService
 from homie_video.sources.base import Frame
 

@@ -12,7 +12,7 @@ import pytest
 
 from homie_common.keys import RobotKeys
 from homie_common.state import pack_sim_state
-from homie_video.receiver import VideoReceiver
+from homie_common.video import VideoReceiver
 from homie_video.sources import sim
 from homie_video.sources.sim import CAMERA_NAME, SimCameraSource, SimRenderer, build_model
 from tests.conftest import free_port

@@ -5,7 +5,7 @@ from __future__ import annotations
 import msgpack
 import pytest
 
-from homie_video.wire import FrameMeta
+from homie_common.frames import FrameMeta
 
 
 def test_round_trip_with_and_without_stage_stamps():

@@ -27,7 +27,7 @@ NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as 
 
 
 class FrameSource(Protocol):
-    """What the page needs from a video receiver (homie_video.receiver.VideoReceiver)."""
+    """What the page needs from a video receiver (homie_common.video.VideoReceiver)."""
 
     corrupt: int
 

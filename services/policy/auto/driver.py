@@ -25,7 +25,7 @@ from homie_common.profiles import RobotProfile
 from homie_policy.auto.train import load_policy
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestStates
-from homie_video.receiver import VideoReceiver
+from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.policy")
 FRESH_S = 0.5

@@ -18,7 +18,7 @@ from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
 from homie_policy.recorder.episodes import SegmentConfig, Segmenter
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestCommands, LatestStates
-from homie_video.receiver import VideoReceiver
+from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.record")
 

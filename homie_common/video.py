@@ -3,8 +3,9 @@
 `VideoReceiver` subscribes with RingChannel(1), so a slow consumer only ever sees the
 newest frame, and decodes in its own thread, so the caller's loop never waits on JPEG.
 A frame whose attachment or JPEG is bad is skipped and counted in `corrupt`; nothing a
-publisher sends can raise in the caller. It depends only on homie_common, cv2 and its
-own wire format, so it can move into homie_common as it is.
+publisher sends can raise in the caller. It lives in homie_common because the cockpit's
+page, the recorder, π_auto and the probe all watch video, and none of them should need the
+camera service's package.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import zenoh
 
 from homie_common.keys import RobotKeys
 from homie_common.rate import RateMeter
-from homie_video.wire import FrameMeta
+from homie_common.frames import FrameMeta
 
 log = logging.getLogger("homie.video")
 
