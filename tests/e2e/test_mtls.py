@@ -12,6 +12,8 @@ import pytest
 pytest.importorskip("cryptography", reason="homie-certs needs the security extra")
 
 from homie_certs.ca import init_ca, issue  # noqa: E402
+from homie_common.keys import RobotKeys  # noqa: E402
+from homie_common.packet import ALL_VALID, CommandPacket, encode  # noqa: E402
 from homie_common.session import SessionError  # noqa: E402
 from tests.e2e.procs import Proc, StateRecorder, console_script  # noqa: E402
 
@@ -88,6 +90,35 @@ def test_only_certificates_from_the_lab_ca_reach_the_robot(tmp_path, port, certs
         rc, out, _ = cockpit_run(tmp_path, no_cert, "nocert")
         assert rc != 0, out
         assert rec.latest().counters["accepted"] == final.counters["accepted"]  # nothing more got in
+    finally:
+        rec.close()
+        robot.stop()
+
+
+def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, port, certs):
+    issue(certs, "viewer-b")
+    robot_cfg = localize("robot-mtls-acl.json5", tmp_path / "robot.json5", port, certs)
+    robot = Proc([console_script("homie-robot"), "--sim", "--zenoh-config", str(robot_cfg)], tmp_path / "robot.log")
+    viewer_cfg = localize("cockpit-mtls.json5", tmp_path / "viewer.json5", port, certs, "viewer-b")
+    rec = watcher(robot, port, viewer_cfg)  # a viewer sees the state
+    try:
+        rec.wait_ready(robot)
+        rc, out, _ = cockpit_run(tmp_path, viewer_cfg, "viewer")
+        assert rc == 3, out  # its lease request never reaches the robot: no answer
+        packet = encode(CommandPacket(flags=int(ALL_VALID), source_id=77, lease_epoch=0, seq=1, t_send_ns=time.time_ns(),
+                                      loco=(0.0, 0.0, 0.0, 0.74)))
+        pub = rec.session.declare_publisher(RobotKeys("g1a").cmd)
+        for _ in range(50):
+            pub.put(packet)
+            time.sleep(0.005)
+        time.sleep(0.5)
+        c = rec.latest().counters
+        assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0  # dropped before validation
+        good = localize("cockpit-mtls.json5", tmp_path / "good.json5", port, certs)
+        rc, out, stats = cockpit_run(tmp_path, good, "operator")
+        assert rc == 0, out
+        final = rec.wait_for(lambda s: s.mode == "hold" and s.counters["accepted"] > 0, timeout=3)
+        assert final is not None and final.counters["accepted"] >= 0.99 * stats["sent"]
     finally:
         rec.close()
         robot.stop()
