@@ -9,7 +9,20 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
+
+
+def calibration_dir() -> Path:
+    """`$XDG_CONFIG_HOME/homie/calibration` (default `~/.config/homie/calibration`)."""
+    base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
+    return Path(base) / "homie" / "calibration"
+
+
+def device_file(kind: str, serial: str, directory: str | Path | None = None) -> Path:
+    """`<dir>/<kind>-<serial>.json`, the serial made safe for a file name."""
+    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", serial) or "unknown"
+    return Path(directory or calibration_dir()) / f"{kind}-{safe}.json"
 
 
 def save_json(path: Path, doc: dict) -> Path:

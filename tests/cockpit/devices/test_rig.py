@@ -79,8 +79,9 @@ def test_boards_unplugged_clear_hands_and_loco_only_and_come_back(rig_input):
     rig.stop_boards()
     f = wait_for(lambda: inp.read(0.0), lambda f: f.hands is None and f.loco is None)
     assert f.arms is not None  # the exoskeleton still drives the arms
-    st = inp.status()
-    assert st["glove_left"]["state"] == "lost" and not st["pedals"]["healthy"]
+    # The groups drop as soon as the boards go stale (0.1 s); "lost" follows when the read fails.
+    st = wait_for(inp.status, lambda st: st["glove_left"]["state"] == "lost")
+    assert not st["pedals"]["healthy"]
     rig.start_boards()  # plugged back in: the readers reopen the same stable names
     wait_for(lambda: inp.read(0.0), lambda f: f.hands is not None and f.loco is not None)
     assert inp.status()["pedals"]["opens"] >= 2

@@ -15,8 +15,6 @@ and its pose 1 becomes the start pose `ExoArms` checks at every start.
 from __future__ import annotations
 
 import math
-import os
-import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,7 +26,7 @@ import numpy as np
 from homie_cockpit.devices.dynamixel.angles import JOINT_NAMES, N_JOINTS, QUARTER, RAD_PER_COUNT, AngleMap
 from homie_cockpit.devices.dynamixel.errors import CalibrationError
 from homie_cockpit.devices.dynamixel.exo import ExoArms
-from homie_cockpit.devices.stored import load_json, save_json
+from homie_cockpit.devices.stored import device_file, load_json, save_json
 
 FORMAT = "homie-exo-calibration"
 VERSION = 1
@@ -144,15 +142,8 @@ def solve(pose1: Sequence[float], counts1: Sequence[int], pose2: Sequence[float]
 
 
 # ---- storing ----------------------------------------------------------------------------------
-def calibration_dir() -> Path:
-    base = os.environ.get("XDG_CONFIG_HOME") or os.path.join(os.path.expanduser("~"), ".config")
-    return Path(base) / "homie" / "calibration"
-
-
 def calibration_path(serial: str, directory: str | Path | None = None) -> Path:
-    """`<dir>/exo-<serial>.json`, the serial made safe for a file name."""
-    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", serial) or "unknown"
-    return Path(directory or calibration_dir()) / f"exo-{safe}.json"
+    return device_file("exo", serial, directory)
 
 
 def save(cal: ExoCalibration, path: Path) -> Path:

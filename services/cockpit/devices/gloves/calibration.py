@@ -15,7 +15,6 @@ the board's USB serial (a pty gets a configured key), beside the exoskeleton's.
 
 from __future__ import annotations
 
-import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -24,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from homie_cockpit.devices.dynamixel.calibration import calibration_dir
 from homie_cockpit.devices.gloves.channels import CHANNEL_NAMES, CHANNELS, N_CHANNELS, YAW_CHANNELS
 from homie_cockpit.devices.gloves.curve import DEFAULT_KAPPA, ChannelCurve, fit_kappa
-from homie_cockpit.devices.stored import load_json, save_json
+from homie_cockpit.devices.stored import device_file, load_json, save_json
 
 FORMAT = "homie-glove-calibration"
 VERSION = 1
@@ -153,9 +151,7 @@ def rezero(cal: GloveCalibration, r_open_now: np.ndarray) -> GloveCalibration:
 
 # ---- storing ------------------------------------------------------------------------------
 def calibration_path(side: str, serial: str, directory: str | Path | None = None) -> Path:
-    """`<dir>/glove-<side>-<serial>.json`, the serial made safe for a file name."""
-    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", serial) or "unknown"
-    return Path(directory or calibration_dir()) / f"glove-{side}-{safe}.json"
+    return device_file(f"glove-{side}", serial, directory)
 
 
 def save(cal: GloveCalibration, path: Path) -> Path:

@@ -6,15 +6,13 @@ counts is refused by name: a pot slipped on its shaft, or a pedal not pressed.
 
 from __future__ import annotations
 
-import re
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
-from homie_cockpit.devices.dynamixel.calibration import calibration_dir
 from homie_cockpit.devices.pedals.mapping import PEDAL_NAMES, PedalCalibration
-from homie_cockpit.devices.stored import load_json, save_json
+from homie_cockpit.devices.stored import device_file, load_json, save_json
 
 FORMAT = "homie-pedal-calibration"
 VERSION = 1
@@ -33,8 +31,7 @@ def solve(rest: np.ndarray, full: np.ndarray, min_travel: float = 200.0) -> Peda
 
 
 def calibration_path(serial: str, directory: str | Path | None = None) -> Path:
-    safe = re.sub(r"[^A-Za-z0-9._+-]", "_", serial) or "unknown"
-    return Path(directory or calibration_dir()) / f"pedals-{safe}.json"
+    return device_file("pedals", serial, directory)
 
 
 def save(cal: PedalCalibration, serial: str, path: Path) -> Path:
