@@ -64,7 +64,7 @@ def plot(results: list[EpisodeResult], path: Path, title: str) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        print("matplotlib not installed, no plot (pip install -e '.[bench]')", file=sys.stderr)
+        print("matplotlib not installed, no plot (pip install matplotlib)", file=sys.stderr)
         return
     fig, ax = plt.subplots(2, 2, figsize=(10, 6))
     n = np.arange(len(results))
