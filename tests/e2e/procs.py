@@ -10,13 +10,18 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
 from homie_common.keys import RobotKeys
+from homie_common.profiles import load_profile
 from homie_common.session import ZenohOptions, open_session
 from homie_common.state import RobotState
 
 BIN = Path(sys.executable).parent
+_G1 = load_profile("g1")
+_ARMS = [_G1.joint_names[i] for i in _G1.arm_idx]  # packet order: left arm, then right
+ARM_JOINTS = {"left": _ARMS[:7], "right": _ARMS[7:]}
 
 
 def console_script(name: str) -> str:
@@ -94,6 +99,19 @@ class StateRecorder:
     def latest(self) -> RobotState | None:
         with self._lock:
             return self.states[-1][1] if self.states else None
+
+    def arm_pose(self) -> str:
+        """The robot's measured arms as a script's `left_arm=... right_arm=...`: a script that
+        starts there passes the engage gate wherever hold or home left the arms."""
+        end = time.monotonic() + 3.0  # the robot names its joints once a second
+        while (self.latest() is None or self.joint_names is None) and time.monotonic() < end:
+            time.sleep(0.05)
+        state, names = self.latest(), self.joint_names
+        if state is None or names is None:
+            raise AssertionError("no state with joint names in 3 s")
+        q = np.asarray(state.q)
+        side = [",".join(f"{q[names.index(n)]:.4f}" for n in ARM_JOINTS[s]) for s in ("left", "right")]
+        return f"left_arm={side[0]} right_arm={side[1]}"
 
     def wait_ready(self, proc: "Proc", timeout: float = 30.0) -> RobotState:
         """The first state from `proc`'s robot; fails at once, with its output, if it exits."""

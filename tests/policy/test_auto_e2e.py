@@ -25,19 +25,19 @@ def run_script(port, tmp_path, name, text):
     assert c.wait(timeout=40) == 0, c.output()
 
 
-def demo(port, tmp_path, k, out):
+def demo(port, tmp_path, k, out, states):
     rec = Proc([console_script("homie-record"), "--connect", f"tcp/127.0.0.1:{port}", "--out", str(out),
                 "--task", "reach", "--episodes", "1", "--min-frames", "5", "--duration", "60"],
                tmp_path / f"record{k}.log")
     time.sleep(1.0)
     run_script(port, tmp_path, f"demo{k}",
-               f"0 left_arm={ZERO} right_arm={ZERO}\n1.5 left_arm={REACH[0]} right_arm={REACH[1]}\n4.0\n")
+               f"0 {states.arm_pose()}\n1.5 left_arm={REACH[0]} right_arm={REACH[1]}\n4.0\n")
     assert rec.wait(timeout=20) == 0, rec.output()
 
 
-def reset(port, tmp_path, k):
-    run_script(port, tmp_path, f"reset{k}",
-               f"0 left_arm={REACH[0]} right_arm={REACH[1]}\n1.0 left_arm={ZERO} right_arm={ZERO}\n2.5\n")
+def reset(port, tmp_path, k, rec):
+    """Back to rest from wherever hold or home left the arms (the engage gate needs that)."""
+    run_script(port, tmp_path, f"reset{k}", f"0 {rec.arm_pose()}\n1.0 left_arm={ZERO} right_arm={ZERO}\n2.5\n")
 
 
 def arms(state, rec):
@@ -55,15 +55,14 @@ def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path,
     try:
         rec.wait_ready(r)
         for k in range(2):
-            if k:
-                reset(port, tmp_path, k)
-            demo(port, tmp_path, k, data)
+            reset(port, tmp_path, k, rec)
+            demo(port, tmp_path, k, data, rec)
         trained = Proc([console_script("homie-train-auto"), "--dataset", str(data), "--out", str(ckpt), "--steps",
                         "150", "--batch", "16", "--threads", "1", "--no-progress"], tmp_path / "train.log")
         assert trained.wait(timeout=240) == 0, trained.output()
         summary = json.loads((ckpt / "train.json").read_text())
         assert summary["final_loss"] < 0.5 * summary["first_loss"]
-        reset(port, tmp_path, 9)
+        reset(port, tmp_path, 9, rec)
         start = rec.latest()
         assert np.abs(arms(start, rec)).max() < 0.1  # back at rest before π_auto starts
         stats = tmp_path / "policy.json"

@@ -61,6 +61,24 @@ def test_video_has_one_frame_per_row(tmp_path):
     assert abs(float(frames[3].mean()) - 21) < 3  # the 4th frame's grey level came through the codec
 
 
+def test_jpeg_frames_of_another_size_are_decoded_and_resized_when_written(tmp_path):
+    w = LeRobotWriter(tmp_path, SPEC)
+    ep = episode(6, 7)
+    big = np.full((96, 128, 3), 200, np.uint8)
+    ep.images["observation.images.head"] = [cv2.imencode(".jpg", big)[1].tobytes()] * 6
+    w.append(ep)
+    cap = cv2.VideoCapture(str(tmp_path / "videos/observation.images.head/chunk-000/file-000.mp4"))
+    ok, frame = cap.read()
+    assert ok and frame.shape == (48, 64, 3) and abs(float(frame.mean()) - 200) < 4
+    stats = json.loads((tmp_path / "meta/stats.json").read_text())["observation.images.head"]
+    assert stats["count"] == [6] and abs(stats["mean"][0][0][0] - 200 / 255) < 0.02
+    bad = episode(3, 8)
+    bad.images["observation.images.head"] = [b"not a jpeg"] * 3
+    with pytest.raises(ValueError, match="does not decode"):
+        w.append(bad)
+    assert len(LeRobotWriter(tmp_path, SPEC).episodes) == 1  # the failed one left nothing behind
+
+
 def test_reopening_extends_and_removes_what_a_crash_left_half_written(tmp_path):
     w = LeRobotWriter(tmp_path, SPEC)
     w.append(episode(5, 3))

@@ -23,11 +23,11 @@ POSES = {
 }
 
 
-def script(tmp_path, start, name, seconds=4.5):
-    """Start where the arms are (the engage gate refuses a jump), then move to `name`."""
-    (l0, r0), (left, right) = POSES[start], POSES[name]
-    path = tmp_path / f"{start}-{name}.txt"
-    path.write_text(f"0 left_arm={l0} right_arm={r0}\n1.0 left_arm={left} right_arm={right}\n{seconds}\n")
+def script(tmp_path, here, name, seconds=4.5):
+    """Start where the arms are (`here`: the engage gate refuses a jump), then move to `name`."""
+    left, right = POSES[name]
+    path = tmp_path / f"to-{name}-{time.monotonic_ns()}.txt"
+    path.write_text(f"0 {here}\n1.0 left_arm={left} right_arm={right}\n{seconds}\n")
     return path
 
 
@@ -40,8 +40,9 @@ def recorder(port, out, log, *extra):
                  "--task", "hold a pose", "--min-frames", "5", "--duration", "90", *extra], log)
 
 
-def drive(port, tmp_path, start, name):
-    c = cockpit(port, tmp_path / f"cockpit-{name}.log", "--input", "script", str(script(tmp_path, start, name)))
+def drive(port, tmp_path, states, name):
+    c = cockpit(port, tmp_path / f"cockpit-{name}-{time.monotonic_ns()}.log", "--input", "script",
+                str(script(tmp_path, states.arm_pose(), name)))
     assert c.wait(timeout=40) == 0, c.output()
 
 
@@ -69,7 +70,7 @@ def stack(tmp_path, port):
                  tmp_path / "video.log")
     try:
         rec.wait_ready(r)
-        yield port
+        yield port, rec
     finally:
         video.stop()
         rec.close()
@@ -77,12 +78,12 @@ def stack(tmp_path, port):
 
 
 def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_saved(stack, tmp_path):
-    port, out = stack, tmp_path / "dataset"
+    (port, states), out = stack, tmp_path / "dataset"
     rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--stats-json", str(tmp_path / "r.json"))
     time.sleep(1.0)
-    drive(port, tmp_path, "zero", "a")
+    drive(port, tmp_path, states, "a")
     assert wait_saved(out, 1), rec.output()
-    drive(port, tmp_path, "a", "b")
+    drive(port, tmp_path, states, "b")
     assert rec.wait(timeout=20) == 0, rec.output()  # it stops by itself after 2 episodes
 
     info = json.loads((out / "meta/info.json").read_text())
@@ -111,7 +112,7 @@ def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_save
     # Killed in the middle of an episode: the two saved ones stay, and recording goes on after.
     rec = recorder(port, out, tmp_path / "record2.log")
     time.sleep(1.0)
-    c = cockpit(port, tmp_path / "cockpit-c.log", "--input", "script", str(script(tmp_path, "b", "a", seconds=8)))
+    c = cockpit(port, tmp_path / "cockpit-c.log", "--input", "script", str(script(tmp_path, states.arm_pose(), "a", seconds=8)))
     time.sleep(4.0)
     rec.p.send_signal(signal.SIGKILL)
     rec.p.wait(5)
@@ -119,7 +120,7 @@ def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_save
     assert saved(out) == 2
     rec = recorder(port, out, tmp_path / "record3.log", "--episodes", "1")
     time.sleep(1.0)
-    drive(port, tmp_path, "a", "b")
+    drive(port, tmp_path, states, "b")
     assert rec.wait(timeout=20) == 0, rec.output()
     info = json.loads((out / "meta/info.json").read_text())
     assert info["total_episodes"] == 3 and info["splits"] == {"train": "0:3"}

@@ -71,13 +71,20 @@ class DatasetSpec:
         return {**out, **INDEX_FEATURES}
 
 
+Image = np.ndarray | bytes  # a BGR array, or the JPEG the camera sent (decoded only when written)
+
+
 @dataclass
 class Episode:
-    """One finished episode, in memory: vectors [T, n] per key, BGR images per camera."""
+    """One finished episode, in memory: vectors [T, n] per key, images per camera.
+
+    A recorder keeps the cameras' JPEG bytes (about 50 KB a frame) rather than decoded
+    frames (900 KB at 640x480): a five-minute episode is then 150 MB, not 2.7 GB.
+    """
 
     task: str
     vectors: dict[str, np.ndarray]
-    images: dict[str, list[np.ndarray]]
+    images: dict[str, list[Image]]
 
     @property
     def length(self) -> int:
@@ -106,12 +113,25 @@ def _stats(values: np.ndarray) -> dict:
     return out
 
 
-def _image_stats(frames: list[np.ndarray]) -> dict:
-    """Per-channel (RGB, 0..1) statistics over a subsample of frames, shaped [3, 1, 1]."""
-    step = max(1, len(frames) // 50)
-    pix = np.stack([f[::8, ::8, ::-1] for f in frames[::step]]).reshape(-1, 3) / 255.0
+def _pixels(image: Image, size: tuple[int, int]) -> np.ndarray:
+    """A BGR frame of `size` (height, width) from an array or JPEG bytes."""
+    if isinstance(image, (bytes, bytearray, memoryview)):
+        decoded = cv2.imdecode(np.frombuffer(image, np.uint8), cv2.IMREAD_COLOR)
+        if decoded is None:
+            raise ValueError("a recorded JPEG does not decode")
+        image = decoded
+    h, w = size
+    if image.shape[:2] != (h, w):
+        image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
+    return image
+
+
+def _image_stats(sampled: list[np.ndarray], count: int) -> dict:
+    """Per-channel (RGB, 0..1) statistics from a subsample of an episode's `count` frames,
+    shaped [3, 1, 1] as LeRobot keeps them."""
+    pix = np.stack([f[::8, ::8, ::-1] for f in sampled]).reshape(-1, 3) / 255.0
     s = _stats(pix)
-    return {k: (v.reshape(3, 1, 1) if k != "count" else np.array([len(frames)])) for k, v in s.items()}
+    return {k: (v.reshape(3, 1, 1) if k != "count" else np.array([count])) for k, v in s.items()}
 
 
 def _merge_stats(parts: list[dict]) -> dict:
@@ -200,11 +220,13 @@ class LeRobotWriter:
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})
         self._write_frames(episode, idx, first, task_index)
         stats = {key: _stats(episode.vectors[key]) for key in self.spec.vectors}
-        for key in self.spec.cameras:
-            self._write_video(episode.images[key], self.spec_path(VIDEO_PATH, idx, key))
+        for key, size in self.spec.cameras.items():
+            if len(episode.images[key]) != n:
+                raise ValueError(f"{key}: {len(episode.images[key])} images for {n} frames")
+            sampled = self._write_video(episode.images[key], size, self.spec_path(VIDEO_PATH, idx, key))
             row.update({f"videos/{key}/chunk_index": loc["chunk_index"], f"videos/{key}/file_index": loc["file_index"],
                         f"videos/{key}/from_timestamp": 0.0, f"videos/{key}/to_timestamp": n / self.spec.fps})
-            stats[key] = _image_stats(episode.images[key])
+            stats[key] = _image_stats(sampled, n)
         for idx_key, values in self._index_columns(idx, first, n, task_index).items():
             stats[idx_key] = _stats(values.reshape(-1, 1).astype(np.float64))
         for feature, fs in stats.items():
@@ -242,21 +264,27 @@ class LeRobotWriter:
         pq.write_table(pa.table(cols), sink)
         _atomic_bytes(path, sink.getvalue().to_pybytes())
 
-    def _write_video(self, frames: list[np.ndarray], path: Path) -> None:
+    def _write_video(self, frames: list[Image], size: tuple[int, int], path: Path) -> list[np.ndarray]:
+        """Encode the frames, one per row; returns a subsample of them for the statistics."""
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.stem}.tmp.mp4")
-        h, w = frames[0].shape[:2]
+        h, w = size
         writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*VIDEO_CODEC[0]), float(self.spec.fps), (w, h))
         if not writer.isOpened():
             raise DatasetError(f"OpenCV cannot write {VIDEO_CODEC[0]} video to {tmp}")
+        step, sampled = max(1, len(frames) // 50), []
         try:
-            for f in frames:
-                writer.write(f)
+            for i, image in enumerate(frames):
+                pixels = _pixels(image, size)
+                writer.write(pixels)
+                if i % step == 0:
+                    sampled.append(pixels)
         finally:
             writer.release()
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        return sampled
 
     # ---- summaries, rebuilt from the rows -----------------------------------------------
     def tasks(self) -> list[str]:

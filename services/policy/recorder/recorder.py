@@ -7,8 +7,6 @@ import threading
 import time
 from dataclasses import dataclass
 
-import cv2
-import numpy as np
 import zenoh
 
 from homie_common.keys import RobotKeys
@@ -82,11 +80,9 @@ class Recorder:
                 or img_age > self.cfg.frame_fresh_s * 1e9:
             self.stats.skipped_stale += 1
             return True, None
-        image = img.image
-        w, h = self.cfg.size
-        if image.shape[1] != w or image.shape[0] != h:
-            image = cv2.resize(image, (w, h), interpolation=cv2.INTER_AREA)
-        return True, (self.frames.build(state, cmd.value), {self.cfg.video_key(): np.ascontiguousarray(image)})
+        # The JPEG as sent (the receiver decoded it once, so it is known good); the writer
+        # decodes and resizes it when the episode is written.
+        return True, (self.frames.build(state, cmd.value), {self.cfg.video_key(): bytes(img.jpeg)})
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> RecorderStats:
         loop = RateLoop(self.cfg.fps, stop=stop)
