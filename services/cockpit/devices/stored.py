@@ -42,3 +42,11 @@ def load_json(path: str | Path, error: type[Exception], missing: str) -> dict:
         raise error(f"no {missing} at {path}") from None
     except (OSError, ValueError) as e:
         raise error(f"{path}: unreadable ({e})") from None
+
+
+def check_format(doc: dict, fmt: str, version: int, what: str, error: type[Exception], source: str) -> None:
+    """Refuse a document of another kind, or of a version this homie does not read."""
+    if doc.get("format") != fmt:
+        raise error(f"{source}: not {what} (format {doc.get('format')!r})")
+    if doc.get("version") != version:
+        raise error(f"{source}: calibration version {doc.get('version')}, this homie reads {version}: recalibrate")

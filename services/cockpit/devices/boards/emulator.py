@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import multiprocessing
 import os
 import random
 import select
@@ -24,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from homie_cockpit.devices.boards import framing
-from homie_cockpit.devices.child import die_with_parent, stop_child
+from homie_cockpit.devices.child import ForkedChild, die_with_parent
 
 Payload = Callable[[float], Sequence[int]]
 
@@ -189,7 +188,7 @@ class BoardEmulator:
         self.stop()
 
 
-class ForkedEmulator:
+class ForkedEmulator(ForkedChild):
     """Any emulator in its own forked process, so it never waits on the host's GIL.
 
     `factory()` runs in the child and returns an object with `open()`, `run()`, `stop()`,
@@ -200,31 +199,12 @@ class ForkedEmulator:
     def __init__(self, factory: Callable[[], object]) -> None:
         self.factory = factory
         self.paths: dict[str, str] = {}
-        self._proc: multiprocessing.process.BaseProcess | None = None
 
-    def start(self, timeout: float = 10.0) -> ForkedEmulator:
-        ctx = multiprocessing.get_context("fork")
-        mine, theirs = ctx.Pipe()
-        self._proc = ctx.Process(target=_child, args=(self.factory, theirs), daemon=True)
-        self._proc.start()
-        if not mine.poll(timeout):
-            self.stop()
-            raise RuntimeError("the emulator process did not start")
-        self.paths = mine.recv()
-        return self
+    def _target(self, conn) -> None:
+        _child(self.factory, conn)
 
-    def alive(self) -> bool:
-        return self._proc is not None and self._proc.is_alive()
-
-    def stop(self) -> None:
-        stop_child(self._proc)
-        self._proc = None
-
-    def __enter__(self) -> ForkedEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+    def _ready(self, message) -> None:
+        self.paths = message
 
 
 def _child(factory: Callable[[], object], conn) -> None:

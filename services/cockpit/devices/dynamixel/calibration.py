@@ -26,7 +26,7 @@ import numpy as np
 from homie_cockpit.devices.dynamixel.angles import JOINT_NAMES, N_JOINTS, QUARTER, RAD_PER_COUNT, AngleMap
 from homie_cockpit.devices.dynamixel.errors import CalibrationError
 from homie_cockpit.devices.dynamixel.exo import ExoArms
-from homie_cockpit.devices.stored import device_file, load_json, save_json
+from homie_cockpit.devices.stored import check_format, device_file, load_json, save_json
 
 FORMAT = "homie-exo-calibration"
 VERSION = 1
@@ -93,10 +93,7 @@ class ExoCalibration:
 
     @classmethod
     def from_json(cls, d: dict, source: str = "calibration") -> ExoCalibration:
-        if d.get("format") != FORMAT:
-            raise CalibrationError(f"{source}: not an exoskeleton calibration (format {d.get('format')!r})")
-        if d.get("version") != VERSION:
-            raise CalibrationError(f"{source}: calibration version {d.get('version')}, this homie reads {VERSION}: recalibrate")
+        check_format(d, FORMAT, VERSION, "an exoskeleton calibration", CalibrationError, source)
         try:
             joints = tuple(JointCalibration(j["name"], int(j["n"]), int(j["s"]), float(j.get("tau", 0.0))) for j in d["joints"])
             start = tuple(float(x) for x in d["start_pose"])

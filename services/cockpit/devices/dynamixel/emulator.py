@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
-import multiprocessing
 import os
 import select
 import signal
@@ -32,7 +31,7 @@ import tty
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from homie_cockpit.devices.child import die_with_parent, stop_child
+from homie_cockpit.devices.child import ForkedChild, die_with_parent
 from homie_cockpit.devices.dynamixel import control_table as ct
 from homie_cockpit.devices.dynamixel import protocol as p
 from homie_cockpit.devices.dynamixel.motion import Motion, fixed_counts
@@ -378,7 +377,7 @@ def _tight_timer_slack() -> None:
         ctypes.CDLL(None, use_errno=True).prctl(29, 1000, 0, 0, 0)  # PR_SET_TIMERSLACK, ns
 
 
-class EmulatorProcess:
+class EmulatorProcess(ForkedChild):
     """The emulator in its own process (forked), so it never waits on the host's GIL.
 
     Benchmarks and demos use this: a real bus does not share a Python interpreter with
@@ -391,28 +390,12 @@ class EmulatorProcess:
         self.path = ""
         self.pty_path = ""
         self.t0 = 0.0
-        self._proc: multiprocessing.process.BaseProcess | None = None
 
-    def start(self, timeout: float = 10.0) -> EmulatorProcess:
-        ctx = multiprocessing.get_context("fork")
-        mine, theirs = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve_child, args=(self.config, self.motion, theirs), daemon=True)
-        self._proc.start()
-        if not mine.poll(timeout):
-            self.stop()
-            raise RuntimeError("the emulator process did not start")
-        self.path, self.pty_path, self.t0 = mine.recv()
-        return self
+    def _target(self, conn) -> None:
+        _serve_child(self.config, self.motion, conn)
 
-    def stop(self) -> None:
-        stop_child(self._proc)
-        self._proc = None
-
-    def __enter__(self) -> EmulatorProcess:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+    def _ready(self, message) -> None:
+        self.path, self.pty_path, self.t0 = message
 
 
 def _serve_child(config: EmulatorConfig, motion: Motion | None, conn) -> None:

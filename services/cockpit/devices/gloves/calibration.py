@@ -25,7 +25,7 @@ import numpy as np
 
 from homie_cockpit.devices.gloves.channels import CHANNEL_NAMES, CHANNELS, N_CHANNELS, YAW_CHANNELS
 from homie_cockpit.devices.gloves.curve import DEFAULT_KAPPA, ChannelCurve, fit_kappa
-from homie_cockpit.devices.stored import device_file, load_json, save_json
+from homie_cockpit.devices.stored import check_format, device_file, load_json, save_json
 
 FORMAT = "homie-glove-calibration"
 VERSION = 1
@@ -86,10 +86,7 @@ class GloveCalibration:
 
     @classmethod
     def from_json(cls, d: dict, source: str = "calibration") -> GloveCalibration:
-        if d.get("format") != FORMAT:
-            raise GloveCalibrationError(f"{source}: not a glove calibration (format {d.get('format')!r})")
-        if d.get("version") != VERSION:
-            raise GloveCalibrationError(f"{source}: calibration version {d.get('version')}, this homie reads {VERSION}: recalibrate")
+        check_format(d, FORMAT, VERSION, "a glove calibration", GloveCalibrationError, source)
         try:
             chans = tuple(ChannelCalibration(c["name"], float(c["r_open"]), float(c["r_close"]),
                                              float(c.get("kappa", DEFAULT_KAPPA))) for c in d["channels"])
