@@ -21,8 +21,8 @@ ort = pytest.importorskip("onnxruntime", reason="needs the onnx extra: pip insta
 
 def test_released_checkpoint_stands_walks_and_squats_in_the_training_env():
     cfg = TrainConfig()
-    cfg.env.num_envs = 16
-    cfg.randomization.pool = 4
+    cfg.env.num_envs = 32
+    cfg.randomization.enabled = False  # the interface is under test here, not robustness to the draws
     cfg.curriculum.initial_ratio = 0.5
     env = VecEnv(cfg, np.random.default_rng(0))
     sess = ort.InferenceSession(str(CKPT), providers=["CPUExecutionProvider"])
@@ -34,6 +34,6 @@ def test_released_checkpoint_stands_walks_and_squats_in_the_training_env():
         falls += int((r.done & ~r.timeout).sum())
         for k in ("track_vx", "track_height"):
             sums[k] = sums.get(k, 0.0) + float(r.terms[k].mean()) / 250
-    assert falls <= 2, falls
+    assert falls <= 2, falls  # a broken layout fells all of them
     assert sums["track_vx"] > 0.75 and sums["track_height"] > 0.8, sums
     env.close()

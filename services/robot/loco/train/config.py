@@ -18,6 +18,9 @@ class SimConfig:
     timestep: float = 0.005
     decimation: int = 4  # physics steps per 50 Hz policy step
     threads: int = 2
+    # Newton over a sparse constraint Jacobian: the same solution as dense (MuJoCo's pick for
+    # nv < 60), 12 % faster here (bench/bench_train_loco.py). CG and PGS go unstable at 3 iterations.
+    jacobian: str = "sparse"  # "sparse", "dense" or "auto"
     robot_profile: str = "g1"  # homie_common profile: joint names, limits, upper-body gains
     policy_profile: str = "homie_g1"  # observation layout, scales, leg gains, default pose
 
@@ -77,6 +80,13 @@ class RandomizationConfig:
     enabled: bool = True
     pool: int = 64  # randomized models shared by the envs; each reset draws one
     friction: tuple[float, float] = (0.1, 2.0)
+    # Per-link restitution, the paper's U(0, 1); the foot-floor contact gets half (PhysX averages
+    # with the ground's 0) as the damping ratio of MuJoCo's soft contact (sim.damping_ratio).
+    # Off by default: PhysX bounces only impacts above 0.5 m/s (legged_gym's threshold), MuJoCo's
+    # damping acts at every speed. With (0, 1) our iteration-430 policy fell 84 times where it
+    # fell 20-29 without (128 envs x 10 s); HOMIE's own checkpoint 8 and 8.
+    restitution: tuple[float, float] = (0.0, 0.0)
+    torque_offset: float = 0.05  # N m, per joint, constant per model: "actuation offset"
     kp_scale: tuple[float, float] = (0.9, 1.1)
     kd_scale: tuple[float, float] = (0.9, 1.1)
     mass_scale: tuple[float, float] = (0.8, 1.2)

@@ -64,13 +64,8 @@ class PPO:
         flat = lambda x: x.reshape(st.t * st.n, *x.shape[2:])
         b = {k: flat(getattr(st, k)) for k in ("obs", "critic", "actions", "logp", "values", "mean", "vel", "adv", "ret")}
         if self.sym.enabled:
-            # mirrored copies' old log-probabilities under the policy that collected the data
-            with torch.no_grad():
-                m_obs, m_act = self.m.obs(b["obs"]), self.m.action(b["actions"])
-                m_mean, _ = self.ac.act_mean(m_obs)
-                b["m_logp"] = log_prob(m_mean, self.ac.log_std, m_act)
-                b["m_obs"], b["m_act"], b["m_mean"] = m_obs, m_act, m_mean
-                b["m_critic"], b["m_vel"] = self.m.critic(b["critic"]), self.m.vel(b["vel"])
+            b["m_obs"], b["m_act"] = self.m.obs(b["obs"]), self.m.action(b["actions"])
+            b["m_critic"], b["m_vel"] = self.m.critic(b["critic"]), self.m.vel(b["vel"])
         return b
 
     def update(self, st: Storage, gen: torch.Generator | None = None) -> dict[str, float]:
@@ -92,7 +87,12 @@ class PPO:
                     obs = torch.cat([obs, b["m_obs"][idx]])
                     crit = torch.cat([crit, b["m_critic"][idx]])
                     act = torch.cat([act, b["m_act"][idx]])
-                    logp_old = torch.cat([logp_old, b["m_logp"][idx]])
+                    # A mirrored transition keeps its original's old log-probability: it is what a
+                    # symmetric policy would give it. Re-evaluating log π_old(Ma | Mo) instead puts
+                    # Ma deep in the tail of an asymmetric policy, and exp(logp - logp_old) then
+                    # explodes: the surrogate reached 1e2 to 1e8 by iteration 450 of our G1 run,
+                    # the symmetry loss grew 1000-fold and the returns collapsed.
+                    logp_old = logp_old.repeat(2)
                     v_old, adv, ret = v_old.repeat(2), adv.repeat(2), ret.repeat(2)
                     vel = torch.cat([vel, b["m_vel"][idx]])
                 mean, vel_hat = self.ac.act_mean(obs)

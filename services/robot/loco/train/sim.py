@@ -57,8 +57,37 @@ def build_model(cfg: SimConfig) -> mujoco.MjModel:
                         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="floor", intprm=[1 | 2, 3, 1])
     m = spec.compile()
     m.opt.timestep = cfg.timestep
+    m.opt.jacobian = JACOBIANS[cfg.jacobian]
     m.dof_damping[:] = 0.0
     return m
+
+
+JACOBIANS = {"dense": mujoco.mjtJacobian.mjJAC_DENSE, "sparse": mujoco.mjtJacobian.mjJAC_SPARSE,
+             "auto": mujoco.mjtJacobian.mjJAC_AUTO}
+
+
+def damping_ratio(restitution: np.ndarray) -> np.ndarray:
+    """Restitution e of a damped spring contact as its damping ratio: e = exp(-ζπ / sqrt(1 - ζ²)).
+
+    MuJoCo's contacts are soft springs with no restitution parameter; e = 0 is critical
+    damping (MuJoCo's default), e -> 1 no damping. Capped at e = 0.9 (ζ = 0.034).
+    """
+    e = np.asarray(restitution, dtype=float)
+    log_e = np.log(np.clip(e, 1e-12, 0.9))
+    return np.where(e <= 0.0, 1.0, -log_e / np.sqrt(np.pi**2 + log_e**2))
+
+
+def contact_solref(m: mujoco.MjModel, pair: int, zeta: float) -> np.ndarray:
+    """Direct (negative) solref with the default stiffness and ζ times its critical damping.
+
+    Lowering ζ through the (timeconst, dampratio) form would stiffen the spring as 1/ζ²
+    and break the time constant's 2-timestep rule; here only the damping changes.
+    """
+    timeconst, ratio = m.pair_solref[pair]
+    # MuJoCo divides both forms by the impedance alike, so it does not enter here
+    stiffness = 1.0 / (timeconst * ratio) ** 2
+    damping = 2.0 / timeconst
+    return np.array([-stiffness, -damping * zeta])
 
 
 @dataclass
@@ -153,18 +182,27 @@ class ModelPool:
                 "torso_com": rng.uniform(-cfg.torso_com, cfg.torso_com, size=(k, 3)),
                 "torso_payload": rng.uniform(*cfg.torso_payload, size=k),
                 "hand_payload": rng.uniform(*cfg.hand_payload, size=(k, 2)),
+                "restitution": rng.uniform(*cfg.restitution, size=k),
+                "torque_offset": rng.uniform(-cfg.torque_offset, cfg.torque_offset, size=(k, na)),
             }
         else:
             self.params = {"friction": np.array([base.pair_friction[lay.foot_pairs[0], 0]]),
                            "kp_scale": np.ones((1, na)), "kd_scale": np.ones((1, na)),
                            "mass_scale": np.ones((1, nb)), "torso_com": np.zeros((1, 3)),
-                           "torso_payload": np.zeros(1), "hand_payload": np.zeros((1, 2))}
+                           "torso_payload": np.zeros(1), "hand_payload": np.zeros((1, 2)),
+                           "restitution": np.zeros(1), "torque_offset": np.zeros((1, na))}
         self.models = [self._make(i) for i in range(k)]
 
     def _make(self, i: int) -> mujoco.MjModel:
         m, p, lay = copy.copy(self.base), self.params, self.lay
         m.pair_friction[lay.foot_pairs, 0:2] = p["friction"][i]
         set_gains(m, lay.act, self.kp * p["kp_scale"][i], self.kd * p["kd_scale"][i])
+        m.actuator_biasprm[lay.act, 0] = p["torque_offset"][i]  # constant term of the actuator force
+        # Isaac Gym (PhysX) averages the link's restitution with the ground's 0: the paper's
+        # U(0, 1) per link is U(0, 0.5) at the foot-floor contact
+        zeta = damping_ratio(0.5 * p["restitution"][i])
+        for pair in lay.foot_pairs:
+            m.pair_solref[pair] = contact_solref(self.base, pair, zeta)
         scale = p["mass_scale"][i]
         m.body_mass[:] = self.base.body_mass * scale
         m.body_inertia[:] = self.base.body_inertia * scale[:, None]

@@ -130,7 +130,8 @@ class Trainer:
         self.ppo.opt.load_state_dict(s["optimizer"])
         self.ppo.lr = float(s["lr"])
         pool = self.env.pool
-        pool.params = _torch_to_np(s["pool"])
+        # a state saved before a randomization term existed keeps this run's fresh draws for it
+        pool.params = {**pool.params, **_torch_to_np(s["pool"])}
         pool.models = [pool._make(i) for i in range(len(pool.models))]
         self.env.load_state_dict(_torch_to_np(s["env"]))
         self.env.finished.clear()
