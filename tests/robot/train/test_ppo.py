@@ -9,7 +9,6 @@ from homie_robot.loco.profile import load_policy_profile
 from homie_robot.loco.train.config import NetConfig, PPOConfig, SymmetryConfig
 from homie_robot.loco.train.networks import ActorCritic
 from homie_robot.loco.train.ppo import PPO, Mirrors, Storage, log_prob
-from homie_robot.loco.train.symmetry import LIN_VEL, action_mirror, critic_mirror, history_mirror
 
 
 def asymmetric_setup(seed: int = 0) -> tuple[PPO, Storage, torch.Generator]:
@@ -20,14 +19,12 @@ def asymmetric_setup(seed: int = 0) -> tuple[PPO, Storage, torch.Generator]:
     roll = [i for i, n in enumerate(prof.actions) if "hip_roll" in n]
     with torch.no_grad():
         ac.actor[-1].bias[roll] = 5.0  # both hips rolled the same way: its mirror rolls them the other way
-    mirrors = Mirrors(history_mirror(prof).torch(), critic_mirror(prof).torch(), action_mirror(prof).torch(),
-                      LIN_VEL.torch())
-    ppo = PPO(ac, PPOConfig(epochs=2, minibatches=2, lr=1e-3), SymmetryConfig(), mirrors)
+    ppo = PPO(ac, PPOConfig(epochs=2, minibatches=2, lr=1e-3), SymmetryConfig(), Mirrors.for_profile(prof))
     t, n = 4, 64
     g = torch.Generator().manual_seed(seed)
-    st = Storage(t, n, obs_size, frame + 3, len(prof.actions), torch.device("cpu"))
-    st.obs.normal_(generator=g)
-    st.critic.normal_(generator=g)
+    st = Storage(t, n, obs_size, frame + 3, len(prof.actions), frame, torch.device("cpu"))
+    for x in (st.obs, st.critic, st.next_frame):
+        x.normal_(generator=g)
     with torch.no_grad():
         for i in range(t):  # actions sampled from the policy itself, as collection does
             mean, _ = ac.act_mean(st.obs[i])

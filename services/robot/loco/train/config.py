@@ -123,7 +123,7 @@ class PPOConfig:
     lam: float = 0.95
     max_grad_norm: float = 1.0
     init_std: float = 1.0
-    estimator_coef: float = 1.0
+    estimator_coef: float = 1.0  # weight of the velocity regression in the estimator's loss
     device: str = "auto"  # "auto": cuda when available, else cpu
     torch_threads: int = 2
 
@@ -134,6 +134,20 @@ class NetConfig:
     critic: tuple[int, ...] = (512, 256, 256)
     estimator: tuple[int, ...] = (256, 256)
     latent: int = 32
+    target: tuple[int, ...] = (256, 256)  # HIM's target network: next frame -> latent
+    prototypes: int = 64
+
+
+@dataclass
+class EstimatorConfig:
+    """HIM's estimator training: its own Adam, velocity regression plus the swapped-assignment loss."""
+
+    contrastive: bool = True  # off: the latent learns through the actor instead (our first runs)
+    lr: float = 1e-3
+    max_grad_norm: float = 10.0
+    temperature: float = 3.0
+    sinkhorn_eps: float = 0.05
+    sinkhorn_iters: int = 3
 
 
 @dataclass
@@ -157,6 +171,7 @@ class TrainConfig:
     symmetry: SymmetryConfig = field(default_factory=SymmetryConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     net: NetConfig = field(default_factory=NetConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     run: RunConfig = field(default_factory=RunConfig)
 
     def to_dict(self) -> dict[str, Any]:

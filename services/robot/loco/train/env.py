@@ -44,6 +44,7 @@ class StepResult:
     done: np.ndarray  # [N] bool, episode ended (fall or time-out)
     timeout: np.ndarray  # [N] bool, ended by time
     lin_vel: np.ndarray  # [N, 3] body-frame velocity after the step (estimator target)
+    next_frame: np.ndarray  # [N, frame] clean frame after the step, before resets (HIM's target input)
     terms: dict[str, np.ndarray]
 
 
@@ -191,11 +192,15 @@ class VecEnv:
             "body_lin_vel": quat_rotate_inverse(quat, qvel[:, 0:3]),
         }
 
+    def _clean_frame(self, k: dict[str, np.ndarray]) -> np.ndarray:
+        lay = self.lay
+        return build_frame(self.policy, self.command, k["ang_vel"], k["gravity"], k["q"][:, lay.obs_idx] - self.q0_obs,
+                           k["dq"][:, lay.obs_idx], self.action).astype(np.float32)
+
     def _obs_now(self) -> tuple[np.ndarray, np.ndarray]:
         """Actor history (noise added) and critic input from the current physics state."""
         k = self._kinematics()
-        clean = build_frame(self.policy, self.command, k["ang_vel"], k["gravity"], k["q"][:, self.lay.obs_idx] - self.q0_obs,
-                            k["dq"][:, self.lay.obs_idx], self.action).astype(np.float32)
+        clean = self._clean_frame(k)
         noisy = clean + (self.noise * self.rng.uniform(-1.0, 1.0, size=clean.shape)).astype(np.float32)
         self.hist[:, :-1] = self.hist[:, 1:]
         self.hist[:, -1] = noisy
@@ -271,6 +276,7 @@ class VecEnv:
         done = fell | timeout
         self.ep_return += reward
         lin_vel = np.nan_to_num(k["body_lin_vel"]).astype(np.float32)
+        next_frame = np.nan_to_num(self._clean_frame(k))
         # commands change every few seconds, in the same env, between walking and squatting
         resample = np.flatnonzero(~done & (self.t % self.cmd_every == 0))
         if resample.size:
@@ -280,7 +286,7 @@ class VecEnv:
             self.finished.append((float(self.ep_return[i]), int(self.ep_len[i])))
         self.reset(ended)
         obs, critic = self._obs_now()
-        return StepResult(obs, critic, reward.astype(np.float32), done, timeout, lin_vel, terms)
+        return StepResult(obs, critic, reward.astype(np.float32), done, timeout, lin_vel, next_frame, terms)
 
     def close(self) -> None:
         self.runner.close()

@@ -23,7 +23,6 @@ from .export import export
 from .logs import MetricsLog, plot_metrics
 from .networks import ActorCritic
 from .ppo import PPO, Mirrors, Storage, log_prob
-from .symmetry import LIN_VEL, action_mirror, critic_mirror, history_mirror
 
 
 def pick_device(name: str) -> torch.device:
@@ -40,7 +39,7 @@ def _torch_to_np(d: dict) -> dict:
     return {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in d.items()}
 
 
-LEARNER_KEYS = ("model", "optimizer")
+LEARNER_KEYS = ("model", "optimizer", "est_optimizer")
 
 
 def save_state(state: dict, path: Path) -> None:
@@ -53,7 +52,7 @@ def save_state(state: dict, path: Path) -> None:
         tmp.replace(path)
         return
     path.mkdir(parents=True, exist_ok=True)
-    torch.save({k: state[k] for k in LEARNER_KEYS}, path / "learner.pt")
+    torch.save({k: state[k] for k in LEARNER_KEYS if k in state}, path / "learner.pt")
     torch.save({k: v for k, v in state.items() if k not in LEARNER_KEYS}, path / "envs.pt")
 
 
@@ -89,13 +88,12 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.run.seed)
         self.env = VecEnv(cfg, self.rng)
         e = self.env
-        self.ac = ActorCritic(e.obs_size, e.frame_size, e.critic_size, e.n_act, cfg.net, cfg.ppo.init_std).to(self.device)
-        p = e.policy
+        self.ac = ActorCritic(e.obs_size, e.frame_size, e.critic_size, e.n_act, cfg.net, cfg.ppo.init_std,
+                              cfg.estimator.contrastive).to(self.device)
         dev = self.device
-        self.mirrors = Mirrors(history_mirror(p).torch(dev), critic_mirror(p).torch(dev), action_mirror(p).torch(dev),
-                               LIN_VEL.torch(dev))
-        self.ppo = PPO(self.ac, cfg.ppo, cfg.symmetry, self.mirrors)
-        self.storage = Storage(cfg.ppo.steps_per_iter, e.n, e.obs_size, e.critic_size, e.n_act, dev)
+        self.mirrors = Mirrors.for_profile(e.policy, dev)
+        self.ppo = PPO(self.ac, cfg.ppo, cfg.symmetry, self.mirrors, cfg.estimator)
+        self.storage = Storage(cfg.ppo.steps_per_iter, e.n, e.obs_size, e.critic_size, e.n_act, e.frame_size, dev)
         self.out_dir.mkdir(parents=True, exist_ok=True)
 
     # -- checkpoints -----------------------------------------------------------------------
@@ -106,6 +104,7 @@ class Trainer:
             "env_steps": self.env_steps,
             "model": self.ac.state_dict(),
             "optimizer": self.ppo.opt.state_dict(),
+            "est_optimizer": self.ppo.est_opt.state_dict(),
             "lr": self.ppo.lr,
             "env": _np_to_torch(self.env.state_dict()),
             "pool": _np_to_torch(self.env.pool.params),
@@ -126,8 +125,7 @@ class Trainer:
 
     def load_state_dict(self, s: dict) -> None:
         self.iteration, self.env_steps = int(s["iteration"]), int(s["env_steps"])
-        self.ac.load_state_dict(s["model"])
-        self.ppo.opt.load_state_dict(s["optimizer"])
+        self._load_learner(s)
         self.ppo.lr = float(s["lr"])
         pool = self.env.pool
         # a state saved before a randomization term existed keeps this run's fresh draws for it
@@ -137,6 +135,29 @@ class Trainer:
         self.env.finished.clear()
         self.rng.bit_generator.state = json.loads(s["np_rng"])
         self.gen.set_state(s["torch_rng"])
+
+    def _load_learner(self, s: dict) -> None:
+        """Networks and both optimizers; a state from before HIM's target network and the
+        estimator's own optimizer (one Adam over every network) loads too: the new networks
+        start fresh, and each old Adam moment goes to the optimizer that now owns its tensor."""
+        if "est_optimizer" in s:
+            self.ac.load_state_dict(s["model"])
+            self.ppo.opt.load_state_dict(s["optimizer"])
+            self.ppo.est_opt.load_state_dict(s["est_optimizer"])
+            return
+        missing, unexpected = self.ac.load_state_dict(s["model"], strict=False)
+        new = ("estimator.target.", "estimator.proto.")
+        if unexpected or not all(k.startswith(new) for k in missing):
+            raise ValueError(f"state does not fit these networks: missing {missing}, unexpected {unexpected}")
+        old_order = [p for name, p in self.ac.named_parameters() if not name.startswith(new)]
+        moments = {id(old_order[i]): m for i, m in s["optimizer"]["state"].items()}
+        group = s["optimizer"]["param_groups"][0]
+        for opt, lr in ((self.ppo.opt, float(s["lr"])), (self.ppo.est_opt, self.cfg.estimator.lr)):
+            params = opt.param_groups[0]["params"]
+            opt.load_state_dict({
+                "state": {i: moments[id(p)] for i, p in enumerate(params) if id(p) in moments},
+                "param_groups": [{**group, "lr": lr, "params": list(range(len(params)))}],
+            })
 
     # -- one iteration -----------------------------------------------------------------------
     def collect(self) -> dict[str, float]:
@@ -161,6 +182,7 @@ class Trainer:
                 st.logp[i], st.values[i], st.rewards[i] = log_prob(mean, ac.log_std, act), value, rew
                 st.dones[i] = torch.from_numpy(r.done.astype(np.float32)).to(dev)
                 st.mean[i], st.vel[i] = mean, torch.from_numpy(r.lin_vel).to(dev)
+                st.next_frame[i] = torch.from_numpy(r.next_frame).to(dev)
                 for k, v in r.terms.items():
                     term_sums[k] = term_sums.get(k, 0.0) + float(v.mean())
                 obs_np, crit_np = r.obs, r.critic_obs

@@ -1,0 +1,92 @@
+"""HIM's estimator: Sinkhorn codes, the swapped-assignment loss, and loading older states."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from homie_robot.loco.train.config import NetConfig
+from homie_robot.loco.train.networks import Estimator, sinkhorn
+
+SHIPPED_RESUME = Path(__file__).resolve().parents[3] / "services/robot/loco/checkpoints/homie_mj_g1/resume"
+
+
+def test_sinkhorn_rows_are_distributions_and_prototypes_share_the_mass():
+    g = torch.Generator().manual_seed(0)
+    scores = torch.nn.functional.normalize(torch.randn(512, 32, generator=g), dim=-1) @ \
+        torch.nn.functional.normalize(torch.randn(64, 32, generator=g), dim=-1).T
+    q = sinkhorn(scores, eps=0.05, iters=3)
+    assert q.shape == (512, 64) and bool((q >= 0).all())
+    assert torch.allclose(q.sum(1), torch.ones(512), atol=1e-5)
+    per_proto = q.sum(0) / (512 / 64)
+    assert float(per_proto.min()) > 0.5 and float(per_proto.max()) < 1.5  # near-equal use, no collapse
+
+
+def test_sinkhorn_spreads_samples_that_all_prefer_one_prototype():
+    scores = torch.zeros(256, 8)
+    scores[:, 0] = 1.0  # every sample's favourite is prototype 0
+    scores += 0.01 * torch.randn(256, 8, generator=torch.Generator().manual_seed(1))
+    q = sinkhorn(scores, eps=0.05, iters=3)
+    assert float(q.sum(0)[0]) < 0.3 * 256  # a plain softmax would give prototype 0 nearly all 256
+
+
+def test_swap_loss_teaches_the_latent_what_the_next_frame_shows():
+    """History and next frame share a hidden 4-d state; training on the swap loss alone makes the
+    history's latent and the next frame's encoding pick the same prototype."""
+    torch.manual_seed(0)
+    cfg = NetConfig(estimator=(64,), target=(64,), latent=16, prototypes=16)
+    est = Estimator(obs_size=24, frame_size=12, cfg=cfg)
+    opt = torch.optim.Adam(est.parameters(), lr=3e-3)
+    mix_h, mix_f = torch.randn(4, 24), torch.randn(4, 12)
+
+    def batch(n: int = 512) -> tuple[torch.Tensor, torch.Tensor]:
+        hidden = torch.randn(n, 4)
+        return hidden @ mix_h + 0.05 * torch.randn(n, 24), hidden @ mix_f + 0.05 * torch.randn(n, 12)
+
+    def agreement() -> float:
+        with torch.no_grad():
+            h, f = batch(2048)
+            _, z = est(h)
+            z_next = torch.nn.functional.normalize(est.target(f), dim=-1)
+            p = est.proto.weight
+            return float(((z @ p.T).argmax(1) == (z_next @ p.T).argmax(1)).float().mean())
+
+    before = agreement()
+    losses = []
+    for _ in range(300):
+        h, f = batch()
+        _, z = est(h)
+        loss = est.swap_loss(z, f, temperature=0.1, eps=0.05, iters=3)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    after = agreement()
+    assert sum(losses[-20:]) / 20 < 0.8 * sum(losses[:20]) / 20
+    assert after > 0.5 and after > before + 0.3, (before, after)
+
+
+@pytest.mark.skipif(not (SHIPPED_RESUME / "learner.pt").is_file(), reason="no shipped resume state")
+def test_the_shipped_resume_state_loads_and_keeps_its_learning():
+    """States saved before HIM's target network (one Adam over all networks) still resume: the
+    old weights and each tensor's Adam moments land where they belong, and training goes on."""
+    from homie_robot.loco.train.trainer import Trainer, load_state
+
+    old = load_state(SHIPPED_RESUME)
+    t = Trainer.resume(SHIPPED_RESUME, out_dir=Path("/tmp/homie_test_resume_old_layout"))
+    assert t.iteration == old["iteration"]
+    for name, p in t.ac.named_parameters():
+        if name in old["model"]:
+            assert torch.equal(p.detach(), old["model"][name]), name
+    old_index = {name: i for i, name in enumerate(old["model"])}  # the old single Adam's numbering
+    params = dict(t.ac.named_parameters())
+    for name, opt in (("actor.6.weight", t.ppo.opt), ("critic.0.bias", t.ppo.opt), ("log_std", t.ppo.opt),
+                      ("estimator.net.0.weight", t.ppo.est_opt)):
+        moment = opt.state[params[name]]["exp_avg"]
+        assert torch.equal(moment, old["optimizer"]["state"][old_index[name]]["exp_avg"]), name
+    row = t.iterate()
+    assert row["iteration"] == old["iteration"] + 1
+    assert all(torch.isfinite(p).all() for p in t.ac.parameters())
+    assert row["swap"] > 0
+    t.env.close()
