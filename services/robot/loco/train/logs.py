@@ -36,8 +36,9 @@ class MetricsLog:
 
     def add(self, row: dict) -> None:
         row = {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
-        if self.fields is None:
-            self.fields = list(row)
+        if self.fields is None or not set(row) <= set(self.fields):
+            # a new metric (a resumed run under newer code): widen the file, old rows get blanks
+            self.fields = [*(self.fields or []), *(k for k in row if k not in (self.fields or []))]
             self._rewrite()
         self.rows.append(row)
         with self.path.open("a", newline="") as f:
@@ -62,6 +63,9 @@ PANELS = (
     ("track_height", "height tracking (of max 1)"),
     ("curriculum_ratio", "upper-body curriculum ratio"),
     ("steps_per_s", "env steps / s"),
+    ("sym_actor", "actor symmetry loss"),
+    ("estimator", "velocity estimate MSE"),
+    ("swap", "HIM swapped-assignment loss"),
 )
 
 
@@ -77,11 +81,11 @@ def plot_metrics(csv_path: Path, png: Path) -> bool:
         rows = list(csv.DictReader(f))
     if not rows:
         return False
-    x = [float(r["env_steps"]) / 1e6 for r in rows]
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6))
+    fig, axes = plt.subplots(3, 3, figsize=(12, 9))
     for ax, (key, label) in zip(axes.flat, PANELS):
-        if key in rows[0]:
-            ax.plot(x, [float(r[key]) for r in rows], lw=1)
+        points = [(float(r["env_steps"]) / 1e6, float(r[key])) for r in rows if r.get(key) not in (None, "")]
+        if points:
+            ax.plot(*zip(*points), lw=1)
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("env steps (M)", fontsize=8)
     fig.tight_layout()
