@@ -66,8 +66,15 @@ class RewardConfig:
             "ankle_deviation": -0.5, "torques": -2.5e-6, "dof_vel": -1e-4, "feet_air_time": 0.05,
             "no_fly": 0.75, "feet_clearance": -0.25, "feet_distance": 0.5, "knee_distance": 1.0,
             "feet_slip": -0.25, "stumble": -1.5, "stand_still": -0.15,
+            "feet_ground_parallel": -2.0, "feet_parallel": -3.0, "joint_power": -2e-5, "torque_limits": -0.1,
+            "joint_tracking": -0.1, "feet_contact_force": -2.5e-4, "action_vanish": -1.0,
+            # the paper's table lists +2.5e-4 for |v_z F_z|, which would pay for stamping: a penalty here
+            "contact_momentum": -2.5e-4,
         }
     )
+    # Left out of the paper's table: "dof vel limit" (our G1 profile has no joint speed limits).
+    max_contact_force: float = 500.0  # N, about 1.5 body weights (the paper gives no F_th)
+    power_speed_floor: float = 0.1  # joint power's denominator |v|^2 + 0.2|w|^2 never below this
     soft_dof_limit: float = 0.975
     clearance_target: float = 0.14
     min_feet_distance: float = 0.2

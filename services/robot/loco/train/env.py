@@ -22,7 +22,7 @@ from . import rewards as R
 from .commands import sample_commands
 from .config import TrainConfig
 from .curriculum import UpperBodyCurriculum
-from .sim import ModelPool, body_joints, build_model, layout
+from .sim import ModelPool, body_joints, build_model, layout, soles_world
 
 
 def quat_rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -84,6 +84,9 @@ class VecEnv:
                                               self.upper[lay.upper_idx], n, int(round(cfg.curriculum.every_s / R.DT)))
         self.q0_obs = self.q_default[lay.obs_idx]
         self.leg_default = self.q_default[lay.leg_idx]
+        # raw actions whose leg targets stay inside the joints' range (the "action vanish" term)
+        self.action_low = (self.lower[lay.leg_idx] - self.leg_default) / self.policy.action_scale
+        self.action_high = (self.upper[lay.leg_idx] - self.leg_default) / self.policy.action_scale
         self.knee_idx = np.array([names.index(k) for k in ("left_knee_joint", "right_knee_joint")])
         self.hip_idx = np.array([names.index(k) for k in names if "hip_roll" in k or "hip_yaw" in k])
         self.ankle_idx = np.array([names.index(k) for k in names if "ankle_roll" in k])
@@ -241,10 +244,12 @@ class VecEnv:
         self.t += 1
         self.ep_len += 1
         k = self._kinematics()
-        torque = np.clip(self.kp * (target - q_before) - self.kd * dq_before, -self.effort, self.effort)
+        demand = self.kp * (target - q_before) - self.kd * dq_before
+        torque = np.clip(demand, -self.effort, self.effort)
         foot_pos = sd[:, lay.sens_feet_pos].reshape(self.n, 2, 3)
         knee_pos = sd[:, lay.sens_knee_pos].reshape(self.n, 2, 3)
         foot_vel = sd[:, lay.sens_feet_vel].reshape(self.n, 2, 3)
+        corners = soles_world(sd, lay)
         con = sd[:, lay.sens_contact].reshape(self.n, 2, 4)
         contact = con[:, :, 0] > 0
         first = contact & (self.air_time > 0)
@@ -265,7 +270,9 @@ class VecEnv:
             gravity=k["gravity"], height=height, q=k["q"], dq=k["dq"], dq_prev=self.dq_prev, q_default=self.q_default,
             q_lower=self.soft_lower, q_upper=self.soft_upper, knee_idx=self.knee_idx,
             knee_range=(self.lower[self.knee_idx], self.upper[self.knee_idx]), hip_idx=self.hip_idx,
-            ankle_idx=self.ankle_idx, torque=torque, action=self.action, action_prev=self.action_prev,
+            ankle_idx=self.ankle_idx, torque=torque, torque_demand=demand, effort=self.effort, q_target=target,
+            action_low=self.action_low, action_high=self.action_high, sole_corners=corners,
+            base_lin_vel=k["body_lin_vel"], action=self.action, action_prev=self.action_prev,
             action_prev2=self.action_prev2, foot_pos=foot_pos, foot_vel=foot_vel, foot_force=con[:, :, 1:],
             contact=contact, first_contact=first, air_time=air_before, feet_lateral=lateral(foot_pos),
             knees_lateral=lateral(knee_pos))

@@ -33,7 +33,14 @@ class StepData:
     knee_range: tuple[np.ndarray, np.ndarray]  # hard limits of the knees
     hip_idx: np.ndarray  # hip roll and yaw
     ankle_idx: np.ndarray  # ankle roll
-    torque: np.ndarray  # [N, J]
+    torque: np.ndarray  # [N, J] what the motors give (clipped at their effort)
+    torque_demand: np.ndarray  # [N, J] what the PD asked for
+    effort: np.ndarray  # [J] motor torque limits
+    q_target: np.ndarray  # [N, J] PD targets
+    action_low: np.ndarray  # [A] raw actions whose leg targets reach the joint range's ends
+    action_high: np.ndarray
+    sole_corners: np.ndarray  # [N, 2, 4, 3] world corners of each sole
+    base_lin_vel: np.ndarray  # [N, 3] body frame
     action: np.ndarray  # [N, A]
     action_prev: np.ndarray
     action_prev2: np.ndarray
@@ -66,6 +73,9 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
     foot_h = s.foot_pos[:, :, 2] - cfg.foot_rest_height
     foot_speed = np.linalg.norm(s.foot_vel[:, :, :2], axis=2)
     f_xy = np.linalg.norm(s.foot_force[:, :, :2], axis=2)
+    f_z = np.abs(s.foot_force[:, :, 2])
+    speed2 = np.square(s.base_lin_vel).sum(axis=1) + 0.2 * np.square(s.ang_vel).sum(axis=1)
+    left, right = s.sole_corners[:, 0, :, :2], s.sole_corners[:, 1, :, :2]
     out = {
         "track_vx": np.exp(-np.square(cmd[:, 0] - s.lin_vel[:, 0]) / sig),
         "track_vy": np.exp(-np.square(cmd[:, 1] - s.lin_vel[:, 1]) / sig),
@@ -91,6 +101,14 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
         "feet_slip": (foot_speed * s.contact).sum(axis=1),
         "stumble": (f_xy > 3.0 * np.abs(s.foot_force[:, :, 2])).any(axis=1) & s.contact.any(axis=1),
         "stand_still": (~s.contact).sum(axis=1) * ~moving,
+        "feet_ground_parallel": np.var(s.sole_corners[..., 2], axis=2).sum(axis=1),  # soles flat
+        "feet_parallel": np.var(np.linalg.norm(left - right, axis=2), axis=1),  # soles side by side
+        "joint_power": (np.abs(s.torque) * np.abs(s.dq)).sum(axis=1) / np.maximum(speed2, cfg.power_speed_floor),
+        "torque_limits": np.maximum(np.abs(s.torque_demand) - s.effort, 0.0).sum(axis=1),
+        "joint_tracking": np.square(s.q - s.q_target).sum(axis=1),
+        "feet_contact_force": np.maximum(f_z - cfg.max_contact_force, 0.0).sum(axis=1),
+        "contact_momentum": np.abs(s.foot_vel[:, :, 2] * f_z).sum(axis=1),
+        "action_vanish": (np.maximum(s.action - s.action_high, 0.0) + np.maximum(s.action_low - s.action, 0.0)).sum(axis=1),
     }
     if not cfg.knee_enabled:
         out.pop("knee")

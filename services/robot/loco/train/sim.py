@@ -48,6 +48,8 @@ def build_model(cfg: SimConfig) -> mujoco.MjModel:
     body, site = mujoco.mjtObj.mjOBJ_XBODY, mujoco.mjtObj.mjOBJ_SITE
     for name in FEET + KNEES:
         spec.add_sensor(name=f"pos_{name}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=body, objname=name)
+    for name in FEET:
+        spec.add_sensor(name=f"quat_{name}", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT, objtype=body, objname=name)
     for name in FOOT_GEOMS:
         spec.add_sensor(name=f"vel_{name}", type=mujoco.mjtSensor.mjSENS_FRAMELINVEL, objtype=site, objname=name)
     for name in FOOT_GEOMS:
@@ -106,8 +108,10 @@ class Layout:
     held_idx: np.ndarray  # joints outside the policy's view (waist roll, pitch) into the 29
     sens_feet_pos: slice
     sens_knee_pos: slice
+    sens_feet_quat: slice
     sens_feet_vel: slice
     sens_contact: slice
+    sole_corners: np.ndarray  # [4, 3] corners of a foot's sole in its ankle-roll frame
     torso_body: int
     hand_bodies: np.ndarray
     foot_pairs: np.ndarray
@@ -143,12 +147,42 @@ def layout(m: mujoco.MjModel, robot: RobotProfile, policy: PolicyProfile) -> Lay
         held_idx=np.array([names.index(n) for n in policy.held]),
         sens_feet_pos=span("pos", FEET, 3),
         sens_knee_pos=span("pos", KNEES, 3),
+        sens_feet_quat=span("quat", FEET, 4),
         sens_feet_vel=span("vel", FOOT_GEOMS, 3),
         sens_contact=span("contact", FOOT_GEOMS, 4),
+        sole_corners=sole_corners(m, FOOT_GEOMS[0]),
         torso_body=m.body("torso_link").id,
         hand_bodies=np.array([m.body(h).id for h in HANDS]),
         foot_pairs=np.array([pair_names.index(f"{g}_floor") for g in FOOT_GEOMS]),
     )
+
+
+def sole_corners(m: mujoco.MjModel, geom: str) -> np.ndarray:
+    """The four bottom corners of a foot's collision box, in the frame of the body it hangs on."""
+    g = m.geom(geom)
+    hx, hy, hz = g.size
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, g.quat)
+    local = np.array([[sx * hx, sy * hy, -hz] for sx in (-1, 1) for sy in (-1, 1)])
+    return g.pos + local @ rot.reshape(3, 3).T
+
+
+def quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices [N, 3, 3] of unit quaternions [N, 4] (w, x, y, z)."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ], axis=1).reshape(-1, 3, 3)
+
+
+def soles_world(sensordata: np.ndarray, lay: Layout) -> np.ndarray:
+    """World corners [N, 2, 4, 3] of both soles from the feet's position and orientation sensors."""
+    n = len(sensordata)
+    pos = sensordata[:, lay.sens_feet_pos].reshape(n, 2, 3)
+    rot = quat_to_mat(sensordata[:, lay.sens_feet_quat].reshape(n * 2, 4)).reshape(n, 2, 3, 3)
+    return pos[:, :, None, :] + np.einsum("nfij,kj->nfki", rot, lay.sole_corners)
 
 
 def set_gains(m: mujoco.MjModel, act: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
