@@ -104,9 +104,13 @@ def test_cli_trains_exports_and_the_runner_walks_with_it(tiny_run, g1):
 def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path):
     dest = tmp_path / "ckpt"
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
-    for name in ("policy.pt", "policy.toml", "eval.json", "resume/learner.pt", "resume/envs.pt"):
+    for name in ("policy.pt", "policy.toml", "eval.json", "resume/learner.pt", "resume/estimator.pt", "resume/envs.pt"):
         assert (dest / name).is_file(), name
+        assert (dest / name).stat().st_size < 10e6, name
     ev = json.loads((dest / "eval.json").read_text())
     assert ev["summary"]["episodes"] == 2 and ev["training"]["stage_a"] is False
     t = Trainer.resume(dest / "resume", tmp_path / "again")
     assert t.iteration == ev["training"]["iteration"]
+    state = Trainer.resume(tiny_run / "state.pt", tmp_path / "direct").state_dict()
+    for name, p in t.ppo.est_opt.state_dict()["state"].items():  # the estimator's Adam came back too
+        assert torch.equal(p["exp_avg"], state["est_optimizer"]["state"][name]["exp_avg"])

@@ -20,6 +20,7 @@ from homie_robot.loco import eval_cli
 
 from .trainer import load_state, save_state
 
+MAX_FILE_BYTES = 10_000_000
 STAGE_A = {"survival": 0.95, "height_error": 0.04}
 STAGE_B = {"vx_error": 0.2, "yaw_error": 0.45}
 
@@ -65,6 +66,11 @@ def main(argv: list[str] | None = None) -> int:
         if (a.run / name).is_file():
             shutil.copyfile(a.run / name, a.dest / name)
     save_state(state, a.dest / "resume")
+    too_big = [f"{f.name} ({f.stat().st_size / 1e6:.1f} MB)" for f in (a.dest / "resume").iterdir()
+               if f.stat().st_size >= MAX_FILE_BYTES]
+    if too_big:
+        print(f"publish: error: over the repository's 10 MB file limit: {', '.join(too_big)}", file=sys.stderr)
+        return 1
     s = new["summary"]
     print(f"iteration {state['iteration']}, {state['env_steps']} env steps: survival {s['survival']:.2f}, "
           f"height error {s['height_error']['mean']:.3f} m, vx error {s['vx_error']['mean']:.3f}, "

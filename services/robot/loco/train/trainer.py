@@ -39,12 +39,13 @@ def _torch_to_np(d: dict) -> dict:
     return {k: v.numpy() if isinstance(v, torch.Tensor) else v for k, v in d.items()}
 
 
-LEARNER_KEYS = ("model", "optimizer", "est_optimizer")
+# The split resume state: file -> the state's keys in it (the rest goes to envs.pt); each file
+# stays under a repository's 10 MB limit (networks 3.1 MB, PPO's Adam 4.0, the estimator's 2.3).
+SPLIT = {"learner.pt": ("model", "optimizer"), "estimator.pt": ("est_optimizer",)}
 
 
 def save_state(state: dict, path: Path) -> None:
-    """One file (`state.pt`), or a folder of two (`learner.pt`: networks and optimizer; `envs.pt`:
-    the rest) so that each stays under a repository's file-size limit."""
+    """One file (`state.pt`), or a folder of files (`SPLIT`, then `envs.pt`: everything else)."""
     path = Path(path)
     if path.suffix == ".pt":
         tmp = path.with_suffix(".tmp")
@@ -52,15 +53,22 @@ def save_state(state: dict, path: Path) -> None:
         tmp.replace(path)
         return
     path.mkdir(parents=True, exist_ok=True)
-    torch.save({k: state[k] for k in LEARNER_KEYS if k in state}, path / "learner.pt")
-    torch.save({k: v for k, v in state.items() if k not in LEARNER_KEYS}, path / "envs.pt")
+    split = {k for keys in SPLIT.values() for k in keys}
+    for name, keys in SPLIT.items():
+        if any(k in state for k in keys):
+            torch.save({k: state[k] for k in keys if k in state}, path / name)
+    torch.save({k: v for k, v in state.items() if k not in split}, path / "envs.pt")
 
 
 def load_state(path: Path) -> dict:
     path = Path(path)
     load = lambda p: torch.load(p, map_location="cpu", weights_only=True)
     if path.is_dir():
-        return {**load(path / "envs.pt"), **load(path / "learner.pt")}
+        out = load(path / "envs.pt")
+        for name in SPLIT:
+            if (path / name).is_file():
+                out.update(load(path / name))
+        return out
     return load(path)
 
 
