@@ -114,3 +114,11 @@ def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path)
     state = Trainer.resume(tiny_run / "state.pt", tmp_path / "direct").state_dict()
     for name, p in t.ppo.est_opt.state_dict()["state"].items():  # the estimator's Adam came back too
         assert torch.equal(p["exp_avg"], state["est_optimizer"]["state"][name]["exp_avg"])
+
+
+@pytest.mark.parametrize("name", ["g1.toml", "g1_paper.toml", "tiny.toml"])
+def test_shipped_configs_load(name):
+    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath(f"configs/{name}"))))
+    assert cfg.env.num_envs > 0 and cfg.ppo.epochs > 0
+    if name == "g1_paper.toml":
+        assert (cfg.env.num_envs, cfg.ppo.steps_per_iter, cfg.ppo.epochs, cfg.ppo.minibatches) == (4096, 50, 5, 4)

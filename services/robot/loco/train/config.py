@@ -6,6 +6,7 @@ must not silently fall back to a default and change the experiment).
 
 from __future__ import annotations
 
+import os
 import tomllib
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ class SimConfig:
     model: str = "feetonly"  # the Playground feet-only-collision G1 (fast contacts)
     timestep: float = 0.005
     decimation: int = 4  # physics steps per 50 Hz policy step
-    threads: int = 2
+    threads: int = 2  # mujoco.rollout threads; 0: every core (cpu_threads)
     # Newton over a sparse constraint Jacobian: the same solution as dense (MuJoCo's pick for
     # nv < 60), 12 % faster here (bench/bench_train_loco.py). CG and PGS go unstable at 3 iterations.
     jacobian: str = "sparse"  # "sparse", "dense" or "auto"
@@ -132,7 +133,7 @@ class PPOConfig:
     init_std: float = 1.0
     estimator_coef: float = 1.0  # weight of the velocity regression in the estimator's loss
     device: str = "auto"  # "auto": cuda when available, else cpu
-    torch_threads: int = 2
+    torch_threads: int = 2  # 0: every core (cpu_threads)
 
 
 @dataclass
@@ -183,6 +184,11 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def cpu_threads(n: int) -> int:
+    """A thread count from the config: n itself, or every core of this machine for 0."""
+    return n if n > 0 else (os.cpu_count() or 1)
 
 
 def _build(cls: type, raw: dict[str, Any], where: str) -> Any:

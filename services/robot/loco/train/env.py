@@ -20,7 +20,7 @@ from homie_common.profiles import RobotProfile, load_profile
 
 from . import rewards as R
 from .commands import sample_commands
-from .config import TrainConfig
+from .config import TrainConfig, cpu_threads
 from .curriculum import UpperBodyCurriculum
 from .sim import ModelPool, body_joints, build_model, layout, soles_world
 
@@ -74,8 +74,9 @@ class VecEnv:
         self.kp, self.kd = rb.kp[ridx].copy(), rb.kd[ridx].copy()
         self.kp[lay.leg_idx], self.kd[lay.leg_idx] = p.kp, p.kd
         self.pool = ModelPool(self.model, lay, self.kp, self.kd, cfg.randomization, rng)
-        self.datas = [mujoco.MjData(self.model) for _ in range(cfg.sim.threads)]
-        self.runner = rollout.Rollout(nthread=cfg.sim.threads)
+        threads = cpu_threads(cfg.sim.threads)
+        self.datas = [mujoco.MjData(self.model) for _ in range(threads)]
+        self.runner = rollout.Rollout(nthread=threads)
         self.n = n = cfg.env.num_envs
         self.max_steps = int(round(cfg.env.episode_s / R.DT))
         self.cmd_every = int(round(cfg.env.command_every_s / R.DT))

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .config import TrainConfig, from_dict
+from .config import TrainConfig, cpu_threads, from_dict
 from .env import VecEnv
 from .export import export
 from .logs import MetricsLog, plot_metrics
@@ -89,7 +89,7 @@ class Trainer:
 
     def __post_init__(self) -> None:
         cfg = self.cfg
-        torch.set_num_threads(cfg.ppo.torch_threads)
+        torch.set_num_threads(cpu_threads(cfg.ppo.torch_threads))
         torch.manual_seed(cfg.run.seed)  # network initialisation
         self.gen = torch.Generator().manual_seed(cfg.run.seed)  # action noise and minibatches: this run's own
         self.device = pick_device(cfg.ppo.device)
