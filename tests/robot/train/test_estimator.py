@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 import pytest
@@ -67,26 +68,57 @@ def test_swap_loss_teaches_the_latent_what_the_next_frame_shows():
     assert after > 0.5 and after > before + 0.3, (before, after)
 
 
-@pytest.mark.skipif(not (SHIPPED_RESUME / "learner.pt").is_file(), reason="no shipped resume state")
-def test_the_shipped_resume_state_loads_and_keeps_its_learning():
-    """States saved before HIM's target network (one Adam over all networks) still resume: the
-    old weights and each tensor's Adam moments land where they belong, and training goes on."""
-    from homie_robot.loco.train.trainer import Trainer, load_state
+def old_layout_state(t) -> dict:
+    """A state as the code before HIM's target network saved it: no target or prototypes, and
+    one Adam over every network in the order `named_parameters` gives them."""
+    state = t.state_dict()
+    new = ("estimator.target.", "estimator.proto.")
+    state["model"] = {k: v for k, v in state["model"].items() if not k.startswith(new)}
+    params = [p for name, p in t.ac.named_parameters() if not name.startswith(new)]
+    opt = torch.optim.Adam(params, lr=3e-4)
+    sum(p.square().sum() for p in params).backward()
+    opt.step()
+    del state["est_optimizer"]
+    state["optimizer"] = opt.state_dict()
+    return state
 
-    old = load_state(SHIPPED_RESUME)
-    t = Trainer.resume(SHIPPED_RESUME, out_dir=Path("/tmp/homie_test_resume_old_layout"))
-    assert t.iteration == old["iteration"]
+
+def test_a_state_from_before_the_target_network_loads_and_keeps_its_learning(tmp_path):
+    """Each old Adam moment lands with the optimizer that now owns its tensor; the new
+    networks start fresh; training goes on."""
+    from homie_robot.loco.train.config import load_config
+    from homie_robot.loco.train.trainer import Trainer
+
+    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml"))))
+    cfg.run.progress = False
+    source = Trainer(cfg, tmp_path / "a")
+    old = old_layout_state(source)
+    t = Trainer(cfg, tmp_path / "b")
+    t.load_state_dict(old)
     for name, p in t.ac.named_parameters():
         if name in old["model"]:
             assert torch.equal(p.detach(), old["model"][name]), name
     old_index = {name: i for i, name in enumerate(old["model"])}  # the old single Adam's numbering
     params = dict(t.ac.named_parameters())
-    for name, opt in (("actor.6.weight", t.ppo.opt), ("critic.0.bias", t.ppo.opt), ("log_std", t.ppo.opt),
+    for name, opt in (("actor.0.weight", t.ppo.opt), ("critic.0.bias", t.ppo.opt), ("log_std", t.ppo.opt),
                       ("estimator.net.0.weight", t.ppo.est_opt)):
         moment = opt.state[params[name]]["exp_avg"]
         assert torch.equal(moment, old["optimizer"]["state"][old_index[name]]["exp_avg"]), name
+    assert params["estimator.target.0.weight"] not in t.ppo.est_opt.state  # new: no moments yet
     row = t.iterate()
-    assert row["iteration"] == old["iteration"] + 1
+    assert all(torch.isfinite(p).all() for p in t.ac.parameters()) and row["swap"] > 0
+    t.env.close()
+    source.env.close()
+
+
+@pytest.mark.skipif(not (SHIPPED_RESUME / "envs.pt").is_file(), reason="no shipped resume state")
+def test_the_shipped_resume_state_resumes():
+    from homie_robot.loco.train.trainer import Trainer, load_state
+
+    iteration = int(load_state(SHIPPED_RESUME)["iteration"])
+    t = Trainer.resume(SHIPPED_RESUME, out_dir=Path("/tmp/homie_test_shipped_resume"))
+    t.cfg.run.progress = False
+    row = t.iterate()
+    assert row["iteration"] == iteration + 1
     assert all(torch.isfinite(p).all() for p in t.ac.parameters())
-    assert row["swap"] > 0
     t.env.close()
