@@ -122,3 +122,20 @@ def test_the_shipped_resume_state_resumes():
     assert row["iteration"] == iteration + 1
     assert all(torch.isfinite(p).all() for p in t.ac.parameters())
     t.env.close()
+
+
+def test_a_resumed_run_takes_the_estimator_rate_from_its_config(tmp_path):
+    """Adam's saved state carries its rate; the config's must win, or a rate could never be
+    changed on resume (our G1 run needed exactly that)."""
+    from homie_robot.loco.train.config import load_config
+    from homie_robot.loco.train.trainer import Trainer
+
+    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml"))))
+    cfg.run.progress = False
+    a = Trainer(cfg, tmp_path / "a")
+    a.save(tmp_path / "state.pt")
+    cfg.estimator.lr = 1e-5
+    b = Trainer.resume(tmp_path / "state.pt", tmp_path / "b", cfg)
+    assert [g["lr"] for g in b.ppo.est_opt.param_groups] == [1e-5]
+    a.env.close()
+    b.env.close()

@@ -152,6 +152,8 @@ class Trainer:
             self.ac.load_state_dict(s["model"])
             self.ppo.opt.load_state_dict(s["optimizer"])
             self.ppo.est_opt.load_state_dict(s["est_optimizer"])
+            for group in self.ppo.est_opt.param_groups:  # the config's rate, not the saved one
+                group["lr"] = self.cfg.estimator.lr
             return
         missing, unexpected = self.ac.load_state_dict(s["model"], strict=False)
         new = ("estimator.target.", "estimator.proto.")
