@@ -15,6 +15,8 @@ from dataclasses import asdict, dataclass
 
 import msgpack
 
+from homie_common.wire import unpack_map
+
 _REQUIRED_INT = ("seq", "t_capture_ns", "width", "height")
 _OPTIONAL_INT = ("t_encode_start_ns", "t_encoded_ns", "t_source_ns")
 
@@ -34,14 +36,9 @@ class FrameMeta:
         return msgpack.packb({k: v for k, v in asdict(self).items() if v is not None})
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "FrameMeta":
+    def from_bytes(cls, data: bytes) -> FrameMeta:
         """Parse and check an attachment; ValueError says what is wrong."""
-        try:
-            m = msgpack.unpackb(data, raw=False)
-        except Exception as exc:
-            raise ValueError(f"attachment is not msgpack: {exc}") from None
-        if not isinstance(m, dict):
-            raise ValueError(f"attachment is a {type(m).__name__}, not a map")
+        m = unpack_map(data, "attachment")
         for k in (*_REQUIRED_INT, "camera"):
             if k not in m:
                 raise ValueError(f"attachment has no {k!r}")

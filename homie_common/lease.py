@@ -7,6 +7,8 @@ from typing import Any
 
 import msgpack
 
+from homie_common.wire import unpack_map
+
 # PROTOCOL.md's four, plus two homie additions a v1 robot answers with ok=False:
 # `engage` (the holder leaves damping) and `damp` (the holder asks for damping).
 OPS = ("acquire", "release", "transfer", "status", "engage", "damp")
@@ -29,14 +31,9 @@ class LeaseRequest:
         return msgpack.packb(msg)
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "LeaseRequest":
+    def from_bytes(cls, data: bytes) -> LeaseRequest:
         """Parse a request; raises ValueError with the reason on anything malformed."""
-        try:
-            m = msgpack.unpackb(data, raw=False)
-        except Exception as exc:
-            raise ValueError(f"lease request is not msgpack: {exc}") from exc
-        if not isinstance(m, dict):
-            raise ValueError("lease request must be a map")
+        m = unpack_map(data, "lease request")
         op, sid = m.get("op"), m.get("source_id")
         if op not in OPS:
             raise ValueError(f"unknown lease op {op!r} (one of {', '.join(OPS)})")
@@ -65,12 +62,19 @@ class LeaseReply:
         return msgpack.packb(msg)
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "LeaseReply":
-        m = msgpack.unpackb(data, raw=False)
+    def from_bytes(cls, data: bytes) -> LeaseReply:
+        """Parse a reply; raises ValueError with the reason on anything malformed."""
+        m = unpack_map(data, "lease reply")
+        if not isinstance(m.get("ok"), bool):
+            raise ValueError("lease reply has no boolean 'ok'")
+        try:
+            epoch = int(m.get("epoch", 0))
+        except (TypeError, ValueError):
+            raise ValueError(f"lease reply epoch is not an integer: {m.get('epoch')!r}") from None
         return cls(
-            ok=bool(m["ok"]),
+            ok=m["ok"],
             holder=m.get("holder"),
-            epoch=int(m.get("epoch", 0)),
+            epoch=epoch,
             reason=m.get("reason"),
             holder_name=m.get("holder_name"),
         )

@@ -12,6 +12,8 @@ from typing import Any
 import msgpack
 import numpy as np
 
+from homie_common.wire import unpack_map
+
 STATE_VERSION = 1
 # PROTOCOL.md's modes plus homie's `home`, `engaging` and `engage_blocked` (supervisor.py).
 MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen", "home", "engaging", "engage_blocked")
@@ -103,13 +105,10 @@ class RobotState:
         return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "RobotState":
+    def from_bytes(cls, data: bytes) -> RobotState:
         """Parse a state message; raises ValueError on anything that is not one."""
-        try:
-            m = msgpack.unpackb(data, raw=False)
-        except Exception as exc:
-            raise ValueError(f"state is not msgpack: {exc}") from exc
-        if not isinstance(m, dict) or m.get("v") != STATE_VERSION:
+        m = unpack_map(data, "state")
+        if m.get("v") != STATE_VERSION:
             raise ValueError(f"not a v{STATE_VERSION} state message")
         imu = m.get("imu") or {}
         lease = m.get("lease") or {}

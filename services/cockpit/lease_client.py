@@ -15,10 +15,14 @@ class LeaseError(RuntimeError):
 
 
 def lease_request(session: zenoh.Session, keys: RobotKeys, req: LeaseRequest, timeout: float = 1.0) -> LeaseReply | None:
-    """One request; None when no robot answered."""
+    """One request; None when no robot answered. A malformed reply (not the robot's arbiter)
+    is skipped, as if that replier were silent."""
     for reply in session.get(keys.lease, payload=req.to_bytes(), timeout=timeout):
         if reply.ok is not None:
-            return LeaseReply.from_bytes(reply.ok.payload.to_bytes())
+            try:
+                return LeaseReply.from_bytes(reply.ok.payload.to_bytes())
+            except ValueError:
+                continue
     return None
 
 
