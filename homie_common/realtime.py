@@ -16,6 +16,15 @@ import threading
 
 log = logging.getLogger("homie.realtime")
 
+# Threads no promoter may touch, whichever promoter it is: in a process that runs several
+# robots, one service's promoter must not put another robot's physics loop under SCHED_FIFO.
+_NORMAL: set[int] = set()
+
+
+def keep_normal_priority(tid: int) -> None:
+    """Mark a compute thread (a control loop) as never to be promoted in this process."""
+    _NORMAL.add(tid)
+
 
 class RealtimePromoter:
     """Puts every thread of this process, but the excluded ones, under SCHED_FIFO.
@@ -39,7 +48,7 @@ class RealtimePromoter:
         except OSError:
             self.enabled = False
             return
-        for tid in tids - self._seen - self.exclude:
+        for tid in tids - self._seen - self.exclude - _NORMAL:
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(self.priority))
                 self.promoted += 1

@@ -148,17 +148,27 @@ def rejections(counters: dict) -> int:
     return sum((counters.get("rejected") or {}).values()) - int(counters.get("repeats", 0))
 
 
-def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray) -> bytes:
-    """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)}."""
-    return msgpack.packb(
-        {"v": STATE_VERSION, "t_ns": t_ns, "sim_time": sim_time, "qpos": np.ascontiguousarray(qpos, "<f8").tobytes()}
-    )
+@dataclass(frozen=True)
+class SimWorld:
+    """Which world a sim state's qpos belongs to: a scene and its robots in order (None: one robot alone)."""
+
+    scene: str
+    robots: tuple[str, ...]
 
 
-def unpack_sim_state(data: bytes) -> tuple[int, float, np.ndarray]:
-    """(t_ns, sim_time, qpos); raises ValueError on anything else."""
+def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray, world: SimWorld | None = None) -> bytes:
+    """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)[, scene, robots]}."""
+    m = {"v": STATE_VERSION, "t_ns": t_ns, "sim_time": sim_time, "qpos": np.ascontiguousarray(qpos, "<f8").tobytes()}
+    if world is not None:
+        m["scene"], m["robots"] = world.scene, list(world.robots)
+    return msgpack.packb(m)
+
+
+def unpack_sim_state(data: bytes) -> tuple[int, float, np.ndarray, SimWorld | None]:
+    """(t_ns, sim_time, qpos, world); raises ValueError on anything else."""
     try:
         m = msgpack.unpackb(data, raw=False)
-        return int(m["t_ns"]), float(m["sim_time"]), np.frombuffer(m["qpos"], dtype="<f8").copy()
+        world = SimWorld(str(m["scene"]), tuple(str(r) for r in m["robots"])) if "scene" in m else None
+        return int(m["t_ns"]), float(m["sim_time"]), np.frombuffer(m["qpos"], dtype="<f8").copy(), world
     except Exception as exc:
         raise ValueError(f"not a sim state message: {exc}") from exc

@@ -2,7 +2,8 @@
 # Two simulated G1s (g1a, g1b) on one Zenoh network, each driven by its own scripted
 # cockpit at the same time: the set-up of a robot-to-robot handover, two operators, two
 # leases, no cross-talk (each robot lives under its own key prefix).
-# The two robots are two simulators: they do not share a world (see README).
+# The two robots are two simulators that do not share a world; for one shared world
+# (robots that can touch, an apple to hand over) see handover.sh.
 # Usage: deploy/launch/two-robots.sh [SCRIPT_A] [SCRIPT_B]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"

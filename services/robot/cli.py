@@ -5,14 +5,19 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import TYPE_CHECKING
 
 from homie_common.keys import check_id
-from homie_common.profiles import load_profile
+from homie_common.profiles import RobotProfile, load_profile
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 from homie_common.assets import AssetError
+from homie_common.scene import SCENES, get_scene
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
 from homie_robot.supervisor import SafetyConfig
+
+if TYPE_CHECKING:
+    from homie_robot.loco.runner import LocoRunner
 
 log = logging.getLogger("homie.robot")
 
@@ -25,7 +30,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
     p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
     p.add_argument("--iface", help="unitree: the network interface on the robot's network (e.g. eth0)")
-    p.add_argument("--robot", default="g1a", help="robot id, the key prefix homie/<robot>/ (default g1a)")
+    p.add_argument(
+        "--robot", action="append", metavar="ID",
+        help="robot id, the key prefix homie/<robot>/ (default g1a); with --scene, once per robot (default g1a, g1b)",
+    )
+    p.add_argument(
+        "--scene", choices=sorted(SCENES),
+        help="sim: several robots in one MuJoCo world, one service each in this process "
+        "(handover: two G1s facing each other, an apple between them)",
+    )
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
     p.add_argument("--policy", metavar="CKPT", help="π_loco checkpoint (.onnx, .pt): the robot walks")
@@ -69,32 +82,19 @@ def main(argv: list[str] | None = None) -> int:
         print("homie-robot: error: choose --sim (MuJoCo G1) or --backend unitree (the real G1)", file=sys.stderr)
         return 2
     try:
-        check_id("robot", args.robot)
-        cfg = RobotServiceConfig(
-            robot=args.robot,
-            profile=args.profile,
-            backend=backend_name,
-            speed=args.speed,
-            safety=SafetyConfig(
-                watchdog_s=args.watchdog_ms / 1000.0,
-                home_after_s=args.home_after,
-                engage_max_error=args.engage_max_error,
-                engage_ramp_s=args.engage_ramp,
-                lease_silence_s=args.lease_silence,
-            ),
-            upper_body_max_vel=args.max_vel,
-            harness=args.harness if args.harness is not None else args.policy is None,
-            rt_priority=args.rt_priority,
-            policy=args.policy,
-            policy_profile=args.policy_profile,
-        )
+        robots = robot_ids(args, backend_name)
+        cfgs = [service_config(args, robot, backend_name) for robot in robots]
+        cfg = cfgs[0]
         profile = load_profile(cfg.profile)
-        locomotion = None
-        if cfg.policy is not None:
-            from homie_robot.loco.runner import LocoRunner
+        locomotion = {c.robot: load_locomotion(c, profile) for c in cfgs}
+        world = None
+        if args.scene:
+            from homie_robot.backends.shared_world import SharedWorld
 
-            locomotion = LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
-        backend = make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))
+            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness)
+            backends = {r: world.view(r) for r in robots}
+        else:
+            backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}
         zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
@@ -103,18 +103,75 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from homie_robot.service import RobotService
 
+    failed: list[str] = []
     try:
         log.info(
-            "%s: %s backend, %s, %.0f Hz control x%.2g speed, harness %s, legs: %s",
-            cfg.robot, cfg.backend, ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
+            "%s: %s backend%s, %s, %.0f Hz control x%.2g speed, harness %s, legs: %s",
+            ", ".join(robots), cfg.backend, f" (scene {args.scene}, one world)" if args.scene else "",
+            ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
             "on" if cfg.harness else "off", cfg.policy or "default pose (no policy)",
         )
-        RobotService(cfg, profile, backend, session, shutdown, locomotion).run()
+        services = {c.robot: RobotService(c, profile, backends[c.robot], session, shutdown, locomotion[c.robot]) for c in cfgs}
+        if world is None:
+            services[cfg.robot].run()
+        else:
+            from homie_robot.together import run_together
+
+            failed = run_together(services, world, shutdown)
     finally:
         session.close()
-        backend.close()
-    log.info("%s: stopped", cfg.robot)
-    return 0
+        for b in backends.values():
+            b.close()
+    log.info("%s: stopped", ", ".join(robots))
+    return 1 if failed else 0
+
+
+def robot_ids(args: argparse.Namespace, backend: str) -> list[str]:
+    """The robots this process runs: one, or one per place in the scene."""
+    if args.scene is None:
+        if args.robot and len(args.robot) > 1:
+            raise ValueError("several --robot ids run in one process only in a shared world: add --scene handover")
+        robots = args.robot or ["g1a"]
+    else:
+        if backend != "sim":
+            raise ValueError("--scene is a simulated world: use it with --sim")
+        n = len(get_scene(args.scene).placements)
+        robots = args.robot or [f"g1{chr(ord('a') + i)}" for i in range(n)]
+        if len(robots) != n:
+            raise ValueError(f"scene {args.scene} holds {n} robots: give --robot {n} times (or not at all), got {len(robots)}")
+    for r in robots:
+        check_id("robot", r)
+    return robots
+
+
+def service_config(args: argparse.Namespace, robot: str, backend: str) -> RobotServiceConfig:
+    return RobotServiceConfig(
+        robot=robot,
+        profile=args.profile,
+        backend=backend,
+        speed=args.speed,
+        safety=SafetyConfig(
+            watchdog_s=args.watchdog_ms / 1000.0,
+            home_after_s=args.home_after,
+            engage_max_error=args.engage_max_error,
+            engage_ramp_s=args.engage_ramp,
+            lease_silence_s=args.lease_silence,
+        ),
+        upper_body_max_vel=args.max_vel,
+        harness=args.harness if args.harness is not None else args.policy is None,
+        rt_priority=args.rt_priority,
+        policy=args.policy,
+        policy_profile=args.policy_profile,
+    )
+
+
+def load_locomotion(cfg: RobotServiceConfig, profile: RobotProfile) -> LocoRunner | None:
+    """Each robot its own π_loco instance: the runner keeps per-robot history."""
+    if cfg.policy is None:
+        return None
+    from homie_robot.loco.runner import LocoRunner
+
+    return LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from homie_common.keys import RobotKeys, instance_of
 from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
-from homie_common.realtime import RealtimePromoter, current_thread_id
+from homie_common.realtime import RealtimePromoter, current_thread_id, keep_normal_priority
 from homie_common.session import ShutdownSignal
 from homie_common.state import CommandEcho, RobotState, pack_sim_state
 from homie_common.stats import summarize
@@ -133,7 +133,8 @@ class RobotService:
     def run(self) -> None:
         self._declare()
         # Communication threads preempt the physics; the control thread itself stays normal.
-        self._realtime = RealtimePromoter(self.cfg.rt_priority, exclude={current_thread_id()})
+        keep_normal_priority(current_thread_id())
+        self._realtime = RealtimePromoter(self.cfg.rt_priority)
         self._realtime.refresh()
         loop = RateLoop(self.cfg.control_hz * self.cfg.speed, stop=self.shutdown.event)
         self._loop = loop
@@ -146,7 +147,8 @@ class RobotService:
             self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
         self._publish(self.controller.reading, latest, counters)
         if self._sim_pub is not None:
-            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos()))
+            world = getattr(self.backend, "sim_world", None)  # a shared world says which, so renderers rebuild it
+            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos(), world))
         self._ticks += 1
 
     def _publish(self, r: BackendReading, latest: AcceptedCommand | None, counters: dict) -> None:

@@ -37,6 +37,17 @@ def test_listen_port_taken(port):
     assert "address already in use" in r.stderr and f"127.0.0.1:{port}" in r.stderr
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--sim", "--robot", "g1a", "--robot", "g1b"], "only in a shared world: add --scene handover"),
+    (["--backend", "unitree", "--scene", "handover"], "--scene is a simulated world: use it with --sim"),
+    (["--sim", "--scene", "handover", "--robot", "g1a"], "scene handover holds 2 robots"),
+    (["--sim", "--scene", "handover", "--robot", "g1a", "--robot", "g1a"], "robot ids must differ"),
+])
+def test_robot_ids_and_scenes_that_do_not_fit(port, args, message):
+    r = run([console_script("homie-robot"), *args, "--listen", f"tcp/127.0.0.1:{port}"])
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+
+
 def test_unreadable_script_names_file_and_line(tmp_path):
     bad = tmp_path / "bad.txt"
     bad.write_text("0 vx=0\n1 left_arm=0,0\n")

@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from homie_common.keys import RobotKeys
-from homie_common.state import pack_sim_state
+from homie_common.scene import get_scene
+from homie_common.state import SimWorld, pack_sim_state
+from homie_robot.backends.shared_world import SharedWorld
 from homie_common.video import VideoReceiver
 from homie_video.sources import sim
 from homie_video.sources.sim import CAMERA_NAME, SimCameraSource, SimRenderer, build_model
@@ -184,3 +186,55 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
     print(f"lower-half mean abs difference: moved {moved:.1f}, same pose {still_down:.2f} / {still_reach:.2f}")
     stats = json.loads((tmp_path / "video.json").read_text())
     assert stats["published"] > 0 and stats["source"] == "sim"
+
+
+HANDOVER_WORLD = SimWorld("handover", ("g1a", "g1b"))
+
+
+def bodies_in_view(model, qpos) -> set[str]:
+    rend = SimRenderer(model, W, H)
+    try:
+        geoms = np.unique(rend.segment(qpos))
+    finally:
+        rend.close()
+    return {model.body(int(model.geom_bodyid[g])).name for g in geoms if g >= 0}
+
+
+@pytest.mark.parametrize("me, other", [("g1a", "g1b"), ("g1b", "g1a")])
+def test_in_a_shared_world_the_camera_rides_its_robot_and_sees_the_other(g1, me, other):
+    world = SharedWorld(g1, get_scene("handover"), list(HANDOVER_WORLD.robots))
+    model = build_model(g1, W, H, world=HANDOVER_WORLD, robot=me)
+    try:
+        assert model.nq == world.model.nq
+        assert model.body(int(model.camera(CAMERA_NAME).bodyid[0])).name == f"{me}/torso_link"
+        seen = bodies_in_view(model, world.qpos())
+    finally:
+        world.close()
+    assert any(b.startswith(f"{other}/") for b in seen), f"{me} does not see {other}: {sorted(seen)}"
+    assert any(b.startswith(f"{me}/{side}_hand") for side in ("left", "right") for b in seen)
+    if me == "g1a":  # the apple lies at g1a's right hand
+        assert "apple" in seen
+
+
+def test_source_follows_the_world_the_robot_announces(port, g1):
+    session = listening_session(port)
+    src = SimCameraSource(session, "g1b", W, H)
+    stranger = SimCameraSource(session, "g1c", W, H)
+    pub = session.declare_publisher(RobotKeys("g1b").sim_state)
+    pub_c = session.declare_publisher(RobotKeys("g1c").sim_state)
+    world = SharedWorld(g1, get_scene("handover"), list(HANDOVER_WORLD.robots))
+    try:
+        src.open()
+        stranger.open()
+        pub.put(pack_sim_state(time.time_ns(), 0.0, world.qpos(), HANDOVER_WORLD))
+        f = next_frame(src)
+        assert f is not None and src.bad_states == 0  # rebuilt for the world instead of refusing its qpos
+        pub_c.put(pack_sim_state(time.time_ns(), 0.0, world.qpos(), HANDOVER_WORLD))
+        assert wait_until(lambda: stranger.read() is None and stranger.bad_states == 1, 5.0)  # g1c is not in it
+    finally:
+        world.close()
+        pub.undeclare()
+        pub_c.undeclare()
+        src.close()
+        stranger.close()
+        session.close()

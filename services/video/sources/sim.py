@@ -28,8 +28,9 @@ import zenoh  # noqa: E402
 
 from homie_common.keys import RobotKeys  # noqa: E402
 from homie_common.profiles import RobotProfile, load_profile  # noqa: E402
-from homie_common.state import unpack_sim_state  # noqa: E402
+from homie_common.state import SimWorld, unpack_sim_state  # noqa: E402
 from homie_common.assets import AssetError, model_path  # noqa: E402
+from homie_common.scene import build_spec, get_scene, prefix  # noqa: E402
 from homie_video.sources.base import Frame, SourceError  # noqa: E402
 
 log = logging.getLogger("homie.video")
@@ -59,15 +60,22 @@ def look_forward_quat(tilt_deg: float) -> np.ndarray:
     return quat
 
 
-def build_model(profile: RobotProfile, width: int, height: int, mount: CameraMount = CameraMount()) -> mujoco.MjModel:
-    """The robot's model with the head camera added and the expensive rendering features off."""
+def build_model(profile: RobotProfile, width: int, height: int, mount: CameraMount = CameraMount(),
+                world: SimWorld | None = None, robot: str | None = None) -> mujoco.MjModel:
+    """The robot's model (or the shared `world` it stands in, with the camera on `robot`), the
+    head camera added and the expensive rendering features off."""
     try:
-        spec = mujoco.MjSpec.from_file(str(model_path(profile)))
-    except AssetError as exc:
+        if world is None:
+            spec, name = mujoco.MjSpec.from_file(str(model_path(profile))), mount.body
+        else:
+            if robot not in world.robots:
+                raise SourceError(f"robot {robot!r} is not in the {world.scene} world (robots {', '.join(world.robots)})")
+            spec, name = build_spec(profile, get_scene(world.scene), list(world.robots)), prefix(robot) + mount.body
+    except (AssetError, ValueError) as exc:
         raise SourceError(str(exc)) from None
-    body = spec.body(mount.body)  # None when absent
+    body = spec.body(name)  # None when absent
     if body is None:
-        raise SourceError(f"the {profile.name} model has no body {mount.body!r} to carry the head camera")
+        raise SourceError(f"the {profile.name} model has no body {name!r} to carry the head camera")
     body.add_camera(name=CAMERA_NAME, pos=list(mount.pos), quat=look_forward_quat(mount.tilt_deg), fovy=mount.fovy_deg)
     spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
     spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
@@ -164,10 +172,12 @@ class SimCameraSource:
 
     def __init__(self, session: zenoh.Session, robot: str, width: int, height: int, profile: str = "g1") -> None:
         self.session = session
+        self.robot = robot
         self.key = RobotKeys(robot).sim_state
         self.width, self.height = width, height
         self.profile = load_profile(profile)
         self._renderer: SimRenderer | None = None
+        self._world: SimWorld | None = None  # the world the renderer's model shows (None: the robot alone)
         self._sub: zenoh.Subscriber | None = None
         self._last_t_ns: int | None = None
         self._last_state_s: float | None = None
@@ -176,15 +186,25 @@ class SimCameraSource:
 
     def open(self) -> None:
         if self._renderer is None:
-            model = build_model(self.profile, self.width, self.height)
-            try:
-                self._renderer = SimRenderer(model, self.width, self.height)
-            except Exception as exc:  # no EGL, no display: say which backend was tried
-                gl = os.environ.get("MUJOCO_GL")
-                raise SourceError(f"cannot render headless with MUJOCO_GL={gl}: {exc}") from exc
+            self._use_world(self._world)
         if self._sub is None:
             self._sub = self.session.declare_subscriber(self.key, zenoh.handlers.RingChannel(1))
             self._last_state_s = time.monotonic()
+
+    def _use_world(self, world: SimWorld | None) -> None:
+        """(Re)build the renderer for the world the robot says it is in."""
+        model = build_model(self.profile, self.width, self.height, world=world, robot=self.robot)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        try:
+            self._renderer = SimRenderer(model, self.width, self.height)
+        except Exception as exc:  # no EGL, no display: say which backend was tried
+            gl = os.environ.get("MUJOCO_GL")
+            raise SourceError(f"cannot render headless with MUJOCO_GL={gl}: {exc}") from exc
+        self._world = world
+        if world is not None:
+            log.info("rendering %s's head camera in the shared world %s (%s)", self.robot, world.scene, ", ".join(world.robots))
 
     def _newest_state(self) -> tuple[int, np.ndarray] | None:
         sample = None
@@ -193,10 +213,16 @@ class SimCameraSource:
         if sample is None:
             return None
         try:
-            t_ns, _sim_time, qpos = unpack_sim_state(sample.payload.to_bytes())
+            t_ns, _sim_time, qpos, world = unpack_sim_state(sample.payload.to_bytes())
         except ValueError as exc:
             self._bad(f"undecodable sim state on {self.key}: {exc}")
             return None
+        if world != self._world:
+            try:
+                self._use_world(world)
+            except SourceError as exc:
+                self._bad(f"sim state on {self.key} names a world this source cannot build: {exc}")
+                return None
         nq = self._renderer.model.nq
         if qpos.shape != (nq,):
             self._bad(f"sim state on {self.key} has {qpos.size} qpos values, the model has {nq}")

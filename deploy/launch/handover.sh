@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Two simulated G1s in ONE MuJoCo world (scene "handover": facing each other 0.9 m apart,
+# an apple on a pedestal at g1a's right hand), one robot service each in one process,
+# each driven by its own scripted cockpit. Default script: both right hands reach to the
+# middle and meet.
+# For two live operators, run instead (one terminal each):
+#   homie-robot --sim --scene handover
+#   homie-video --robot g1a --source sim          (the head camera sees the shared world)
+#   homie-video --robot g1b --source sim
+#   homie-cockpit --robot g1a --input keyboard --web 127.0.0.1:8081   (FPV on the web page)
+#   homie-cockpit --robot g1b --input keyboard --web 127.0.0.1:8082
+# Usage: deploy/launch/handover.sh [SCRIPT_A] [SCRIPT_B]
+set -euo pipefail
+here="$(cd "$(dirname "$0")/../.." && pwd)"
+script_a="${1:-$here/examples/scripts/meet.txt}"
+script_b="${2:-$here/examples/scripts/meet.txt}"
+endpoint="${HOMIE_ENDPOINT:-tcp/127.0.0.1:7447}"
+
+homie-robot --sim --scene handover --listen "$endpoint" &
+robots=$!
+trap 'kill -TERM $robots 2>/dev/null; wait $robots 2>/dev/null || true' EXIT INT TERM
+
+homie-cockpit --robot g1a --connect "$endpoint" --source-id 101 --name operator-a --input script "$script_a" &
+cockpit_a=$!
+homie-cockpit --robot g1b --connect "$endpoint" --source-id 202 --name operator-b --input script "$script_b"
+wait $cockpit_a
+echo "handover: both scripts done; stopping the robots"
