@@ -58,8 +58,8 @@ HANDOVER = SceneConfig(
     name="handover",
     placements=(Placement(-0.45, 0.0, 0.0), Placement(0.45, 0.0, math.pi)),
     props=(
-        Prop("pedestal", "box", (0.08, 0.10, 0.375), (-0.10, -0.22, 0.375), (0.55, 0.45, 0.35, 1.0)),
-        Prop("apple", "sphere", (0.035,), (-0.10, -0.22, 0.786), (0.8, 0.1, 0.1, 1.0), mass=0.15, friction=1.5),
+        Prop("pedestal", "box", (0.08, 0.08, 0.375), (-0.08, -0.32, 0.375), (0.55, 0.45, 0.35, 1.0)),
+        Prop("apple", "sphere", (0.03,), (-0.08, -0.32, 0.781), (0.8, 0.1, 0.1, 1.0), mass=0.15, friction=1.5),
     ),
     description="two robots facing each other across a pedestal with an apple on it",
 )
@@ -109,11 +109,12 @@ def _add_prop(spec: mujoco.MjSpec, p: Prop) -> None:
     if p.shape not in shapes:
         raise ValueError(f"prop {p.name!r}: shape must be one of {', '.join(shapes)}, got {p.shape!r}")
     size = list(p.size) + [0.0] * (3 - len(p.size))
-    geom = dict(type=shapes[p.shape], size=size, rgba=list(p.rgba), friction=[p.friction, 0.01, 0.001])
+    # torsional and rolling friction as well (condim 6 below): a nudged apple stops, it does not
+    # roll off the pedestal on a frictionless pivot, and a pinched one does not spin out
+    geom = dict(type=shapes[p.shape], size=size, rgba=list(p.rgba), friction=[p.friction, 0.01, 0.002])
     if p.mass > 0:
         body = spec.worldbody.add_body(name=p.name, pos=list(p.pos))
         body.add_freejoint(name=f"{p.name}_free")
-        # condim 4 adds torsional friction, so a pinched sphere does not spin out of a grasp
-        body.add_geom(name=p.name, mass=p.mass, condim=4, **geom)
+        body.add_geom(name=p.name, mass=p.mass, condim=6, **geom)
     else:
         spec.worldbody.add_geom(name=p.name, pos=list(p.pos), **geom)

@@ -1,4 +1,4 @@
-"""`homie-robot`: run one robot (simulated or real) as a Zenoh process."""
+"""`homie-robot`: run one robot (simulated or real), or the robots of a shared simulated world, as a Zenoh process."""
 
 from __future__ import annotations
 

@@ -119,15 +119,21 @@ def test_the_apple_rests_on_the_pedestal_and_a_hand_moves_it(world, g1):
     for _ in range(25):
         world.step_all(DT)
     rest = apple.xpos.copy()
-    assert abs(rest[2] - 0.786) < 0.005  # on the pedestal, not through it
-    # g1a's right hand sweeps in from the side to where the apple sits (reachable by construction)
-    q = g1.default_pose.copy()
+    assert abs(rest[2] - 0.781) < 0.005  # on the pedestal, not through it
+    # g1a's right hand comes down on the apple from above: waypoints found by inverse kinematics
+    # (arm joints in packet order), each reached over 0.7 s as the slew limiter would
     names = g1.joint_names
-    for joint, value in (("shoulder_pitch", -0.2), ("shoulder_roll", 0.05), ("shoulder_yaw", -0.5), ("elbow", 0.4)):
-        q[names.index(f"right_{joint}_joint")] = value
-    for _ in range(75):
-        world.set_targets("g1a", q, g1.kp, g1.kd)
-        world.step_all(DT)
+    arm = [names.index(f"right_{j}_joint") for j in
+           ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")]
+    waypoints = [[-0.66, -0.97, -0.15, -0.16, 0.17, 1.55, 0.26], [-0.57, -0.63, -0.1, 0.42, 0.02, 0.85, 0.06],
+                 [-0.79, -0.49, -0.99, 1.61, -0.95, -0.13, -0.1]]
+    q = g1.default_pose.copy()
+    for goal in map(np.array, waypoints):
+        start = q[arm].copy()
+        for k in range(50):
+            q[arm] = start + min(1.0, (k + 1) / 35) * (goal - start)
+            world.set_targets("g1a", q, g1.kp, g1.kd)
+            world.step_all(DT)
     assert np.linalg.norm(apple.xpos - rest) > 0.01, "the apple never felt the hand"
 
 
