@@ -35,3 +35,32 @@ def test_priority_zero_disables():
     p = RealtimePromoter(0)
     p.refresh()
     assert not p.enabled and p.promoted == 0
+
+
+CHILD_TWO_LOOPS = r"""
+import os, threading
+from homie_common.realtime import RealtimePromoter, current_thread_id, keep_normal_priority
+ready = threading.Barrier(3); done = threading.Event(); tids = {}
+def worker(name, control):
+    tids[name] = threading.get_native_id()
+    if control:
+        keep_normal_priority(tids[name])
+    ready.wait(); done.wait()
+for name, control in (("loop_b", True), ("comm", False)):
+    threading.Thread(target=worker, args=(name, control)).start()
+ready.wait()
+keep_normal_priority(current_thread_id())  # this thread is robot a's control loop
+p = RealtimePromoter(7)  # robot a's promoter knows nothing of robot b
+p.refresh()
+policy = {n: os.sched_getscheduler(t) for n, t in tids.items()}
+done.set()
+print(p.enabled, policy["loop_b"] == os.SCHED_OTHER, policy["comm"] == os.SCHED_FIFO)
+"""
+
+
+def test_one_robots_promoter_leaves_another_robots_control_loop_alone():
+    """Two robot services in one process (a shared world): neither promotes the other's physics loop."""
+    out = subprocess.run([sys.executable, "-c", CHILD_TWO_LOOPS], capture_output=True, text=True, timeout=30, check=True)
+    enabled, loop_b_normal, comm_fifo = out.stdout.split()
+    assert loop_b_normal == "True"
+    assert comm_fifo == ("True" if enabled == "True" else "False")

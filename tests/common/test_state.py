@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from homie_common.keys import RobotKeys, check_id, instance_of
-from homie_common.state import CommandEcho, RobotState, rejections
+from homie_common.state import CommandEcho, RobotState, SimWorld, pack_sim_state, rejections, unpack_sim_state
 from homie_common.stats import LatencyLog, summarize
 
 
@@ -66,3 +66,13 @@ def test_rejections_leave_out_the_repeats_a_cockpit_sends_on_purpose():
     counters = {"rejected": {"crc": 2, "stale_seq": 7, "not_owner": 1}, "repeats": 6}
     assert rejections(counters) == 4
     assert rejections({"rejected": {"crc": 1}}) == 1  # a robot that does not count repeats
+
+
+def test_sim_state_names_its_shared_world_and_says_nothing_when_alone():
+    qpos = np.arange(5.0)
+    t, sim_time, q, world = unpack_sim_state(pack_sim_state(7, 0.5, qpos))
+    assert (t, sim_time, world) == (7, 0.5, None) and np.array_equal(q, qpos)
+    shared = SimWorld("handover", ("g1a", "g1b"))
+    assert unpack_sim_state(pack_sim_state(8, 1.0, qpos, shared))[3] == shared
+    with pytest.raises(ValueError, match="not a sim state"):
+        unpack_sim_state(msgpack.packb({"t_ns": 1, "sim_time": 0.0, "qpos": b"", "scene": "handover"}))  # no robots
