@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scene", choices=sorted(SCENES),
         help="sim: several robots in one MuJoCo world, one service each in this process "
-        "(handover: two G1s facing each other, an apple between them)",
+        "(handover: two G1s facing each other, an apple on a pedestal beside them)",
     )
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
