@@ -83,6 +83,8 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         first = element_image(page, "#video")
         time.sleep(0.5)
         second = element_image(page, "#video")
+        # the FPV keeps its size while the side panel's text changes (it used to stretch with it)
+        assert first.shape == second.shape, f"the video resized: {first.shape} then {second.shape}"
         assert first.std() > 10 and second.std() > 10, "video image is blank"
         assert np.abs(first.astype(int) - second.astype(int)).mean() > 1.0, "video image did not change"
         sync_api.expect(page.locator("#videostat")).to_contain_text("fps")

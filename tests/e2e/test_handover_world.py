@@ -18,7 +18,8 @@ from tests.e2e.procs import Proc, StateRecorder, console_script
 
 pytestmark = pytest.mark.e2e
 ZERO = "0,0,0,0,0,0,0"
-POSES = {"g1a": ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.6,-0.3,-0.2,0.9,-0.3,0.2,0.2"),
+# g1a's right arm stays clear of the pedestal at its right hand, all the way there
+POSES = {"g1a": ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.9,-0.1,-0.2,0.6,-0.3,0.2,0.2"),
          "g1b": ("-0.2,0.8,-0.3,1.3,-0.4,-0.3,0.3", "0.3,-0.5,0.4,0.6,0.5,-0.2,-0.3")}
 SOURCES = {"g1a": 101, "g1b": 202}
 
