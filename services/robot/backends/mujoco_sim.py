@@ -119,6 +119,16 @@ class RobotBinding:
         )
 
 
+def advance(model: mujoco.MjModel, data: mujoco.MjData, robots: list[RobotBinding], dt: float,
+            harness: HarnessConfig | None) -> None:
+    """`dt` of physics, each robot's harness (when given) re-applied before every step."""
+    for _ in range(max(1, int(round(dt / model.opt.timestep)))):
+        if harness is not None:
+            for r in robots:
+                r.apply_harness(data, harness)
+        mujoco.mj_step(model, data)
+
+
 class MujocoBackend:
     """One G1 alone on the floor (the profile's scene file)."""
 
@@ -142,11 +152,7 @@ class MujocoBackend:
         self.robot.set_targets(self.model, self.data, q_target, kp, kd)
 
     def step(self, dt: float) -> None:
-        n = max(1, int(round(dt / self.model.opt.timestep)))
-        for _ in range(n):
-            if self.harness:
-                self.robot.apply_harness(self.data, self.harness_cfg)
-            mujoco.mj_step(self.model, self.data)
+        advance(self.model, self.data, [self.robot], dt, self.harness_cfg if self.harness else None)
 
     def read(self) -> BackendReading:
         return self.robot.read(self.data)

@@ -22,7 +22,7 @@ from homie_common.profiles import RobotProfile
 from homie_common.scene import SceneConfig, build_spec, prefix
 from homie_common.state import SimWorld
 from homie_robot.backends import BackendReading
-from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding
+from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, advance
 
 
 class WorldClosed(RuntimeError):
@@ -61,14 +61,9 @@ class SharedWorld:
 
     def _advance(self) -> None:
         """Run by the last robot to arrive: one control period of physics for everyone."""
-        m, d = self.model, self.data
-        n = max(1, int(round(self._dt / m.opt.timestep)))
         with self._lock:
-            for _ in range(n):
-                if self.harness:
-                    for b in self.bindings.values():
-                        b.apply_harness(d, self.harness_cfg)
-                mujoco.mj_step(m, d)
+            advance(self.model, self.data, list(self.bindings.values()), self._dt,
+                    self.harness_cfg if self.harness else None)
         self.advances += 1
 
     def step_all(self, dt: float) -> None:
