@@ -44,11 +44,22 @@ class Prop:
 
 
 @dataclass(frozen=True)
+class ContactConfig:
+    """The world's friction model. MuJoCo's default (pyramidal cones, impratio 1) lets a
+    pinched object creep out of a hand; elliptic cones with a high impratio make static
+    friction hold, which grasping needs (MuJoCo's own advice for manipulation)."""
+
+    cone: str = "pyramidal"  # or "elliptic"
+    impratio: float = 1.0
+
+
+@dataclass(frozen=True)
 class SceneConfig:
     name: str
     placements: tuple[Placement, ...]  # one per robot, in the order robots are given
     props: tuple[Prop, ...] = field(default_factory=tuple)
     description: str = ""
+    contact: ContactConfig = field(default_factory=ContactConfig)
 
 
 # Two G1s facing each other 0.9 m apart, a pedestal at the first robot's right hand with an
@@ -62,6 +73,10 @@ HANDOVER = SceneConfig(
         Prop("apple", "sphere", (0.03,), (-0.08, -0.32, 0.781), (0.8, 0.1, 0.1, 1.0), mass=0.15, friction=1.5),
     ),
     description="two robots facing each other across a pedestal with an apple on it",
+    # Grasping friction: rehearsing examples/scripts/handover_{a,b}.txt with g1b's start moved
+    # from -1.5 to +1.5 s in steps of 0.25 s, the apple ends in g1b's hand 10 of 13 times with
+    # these settings (every start from -1.0 to +1.25 s) and 0 of 13 with MuJoCo's defaults.
+    contact=ContactConfig(cone="elliptic", impratio=10.0),
 )
 
 SCENES: dict[str, SceneConfig] = {s.name: s for s in (HANDOVER,)}
@@ -101,7 +116,18 @@ def build_spec(profile: RobotProfile, scene: SceneConfig, robots: list[str]) -> 
         frame.attach_body(one.body(profile.pelvis_body), prefix(robot), "")
     for p in scene.props:
         _add_prop(spec, p)
+    _set_contact(spec, scene.contact)
     return spec
+
+
+def _set_contact(spec: mujoco.MjSpec, c: ContactConfig) -> None:
+    cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+    if c.cone not in cones:
+        raise ValueError(f"contact cone must be one of {', '.join(cones)}, got {c.cone!r}")
+    if not c.impratio >= 1.0:
+        raise ValueError(f"contact impratio must be >= 1, got {c.impratio}")
+    spec.option.cone = cones[c.cone]
+    spec.option.impratio = c.impratio
 
 
 def _add_prop(spec: mujoco.MjSpec, p: Prop) -> None:

@@ -5,15 +5,20 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
+from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 import zenoh
 
 from homie_common.keys import RobotKeys
-from homie_common.scene import build_spec, get_scene
+from homie_common.scene import HANDOVER, build_spec, get_scene
 from homie_common.session import ZenohOptions, open_session
 from homie_common.state import unpack_sim_state
+from homie_robot.backends.shared_world import SharedWorld
+from homie_robot.rehearse import held_by
 from tests.e2e.procs import Proc, StateRecorder, console_script
 
 pytestmark = pytest.mark.e2e
@@ -22,6 +27,7 @@ ZERO = "0,0,0,0,0,0,0"
 POSES = {"g1a": ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.9,-0.1,-0.2,0.6,-0.3,0.2,0.2"),
          "g1b": ("-0.2,0.8,-0.3,1.3,-0.4,-0.3,0.3", "0.3,-0.5,0.4,0.6,0.5,-0.2,-0.3")}
 SOURCES = {"g1a": 101, "g1b": 202}
+SCRIPTS = Path(__file__).resolve().parents[2] / "examples" / "scripts"
 
 
 class SimStates:
@@ -95,3 +101,34 @@ def test_two_operators_drive_two_robots_in_one_world(tmp_path, port, g1):
         sims.close()
         proc.stop()
     assert proc.p.returncode == 0 and took < 2.0, proc.output()
+
+
+def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1):
+    """handover_a.txt on g1a's cockpit, handover_b.txt on g1b's, through Zenoh into one world."""
+    proc = Proc([console_script("homie-robot"), "--sim", "--scene", "handover", "--listen", f"tcp/127.0.0.1:{port}"],
+                tmp_path / "robots.log")
+    rec = {r: StateRecorder(port, r) for r in SOURCES}
+    sims = SimStates(port, list(SOURCES))
+    cockpits = []
+    try:
+        for r in rec.values():
+            r.wait_ready(proc)
+        for rid, source in SOURCES.items():
+            cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect", f"tcp/127.0.0.1:{port}",
+                                  "--source-id", str(source), "--input", "script", str(SCRIPTS / f"handover_{rid[-1]}.txt")],
+                                 tmp_path / f"cockpit-{rid}.log"))
+        for c in cockpits:
+            assert c.wait(timeout=60) == 0, c.output()
+        time.sleep(1.5)  # the robots hold the scripts' last targets: the apple must stay put
+        qpos = sims.get("g1b")[2]
+    finally:
+        for c in cockpits:
+            c.stop()
+        for r in rec.values():
+            r.close()
+        sims.close()
+        proc.stop()
+    world = SharedWorld(g1, HANDOVER, list(SOURCES))
+    world.data.qpos[:] = qpos
+    mujoco.mj_forward(world.model, world.data)
+    assert held_by(world, "apple", "g1b", "left"), (world.data.body("apple").xpos, sorted(world.touching("apple")))

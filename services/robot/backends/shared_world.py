@@ -96,6 +96,17 @@ class SharedWorld:
         with self._lock:
             return self.data.qpos.copy()
 
+    def touching(self, body: str) -> set[str]:
+        """Names of the bodies `body` is in contact with now ("world" for the floor)."""
+        with self._lock:
+            me = self.model.body(body).id
+            out = set()
+            for c in self.data.contact[: self.data.ncon]:
+                a, b = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
+                if me in (a, b):
+                    out.add(self.model.body(b if a == me else a).name)
+            return out
+
     def close(self) -> None:
         """Releases every robot waiting in `step` (each gets WorldClosed)."""
         self.closed = True
