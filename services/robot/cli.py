@@ -25,7 +25,8 @@ log = logging.getLogger("homie.robot")
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="homie-robot",
-        description="Run a homie robot service (MuJoCo G1 with --sim). `homie-robot eval-loco --help`: score a π_loco.",
+        description="Run a homie robot service (MuJoCo G1 with --sim). `homie-robot eval-loco --help`: score a π_loco; "
+        "`homie-robot rehearse --help`: play cockpit scripts in a scene without services.",
     )
     p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
     p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
@@ -71,6 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         from homie_robot.loco.eval_cli import main as eval_main
 
         return eval_main(argv[1:])
+    if argv[:1] == ["rehearse"]:
+        from homie_robot.rehearse_cli import main as rehearse_main
+
+        return rehearse_main(argv[1:])
     args = build_parser().parse_args(argv)
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,

@@ -1,0 +1,100 @@
+"""`homie-robot rehearse`: play cockpit scripts in a simulated scene and say where its props end up.
+
+Before two operators (or two scripted cockpits) are started, this answers "does my
+script pick the apple up?" in a few seconds: the scripts go through the robot's own
+target shaping into the shared world, with no Zenoh and no services, faster than real time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from homie_cockpit.inputs import InputError
+from homie_cockpit.inputs.script import ScriptInput
+from homie_common.profiles import load_profile
+from homie_common.scene import SCENES, get_scene
+from homie_robot.backends.shared_world import SharedWorld
+from homie_robot.rehearse import rehearse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="homie-robot rehearse", description=__doc__.splitlines()[0])
+    p.add_argument("--scene", required=True, choices=sorted(SCENES))
+    p.add_argument("--script", action="append", default=[], metavar="ROBOT=FILE",
+                   help="a cockpit script for one robot of the scene (repeat per robot)")
+    p.add_argument("--start", action="append", default=[], metavar="ROBOT=SECONDS",
+                   help="start that robot's script this much later (an operator who is not quite in time)")
+    p.add_argument("--seconds", type=float, help="how long to run (default: the longest script plus 2 s)")
+    p.add_argument("--every", type=float, default=2.0, help="print the props every this many seconds (default 2)")
+    p.add_argument("--robot", action="append", metavar="ID",
+                   help="robot ids in the scene's order, as given to homie-robot --scene (default g1a, g1b, ...)")
+    p.add_argument("--profile", default="g1", help="robot profile (default g1)")
+    return p
+
+
+def pairs(items: list[str], what: str) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key or not value:
+            raise ValueError(f"{what} must look like ROBOT=VALUE, got {item!r}")
+        if key in out:
+            raise ValueError(f"{what} for {key} given twice")
+        out[key] = value
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        profile = load_profile(args.profile)
+        scene = get_scene(args.scene)
+        robots = args.robot or [f"g1{chr(ord('a') + i)}" for i in range(len(scene.placements))]
+        files = pairs(args.script, "--script")
+        scripts = {r: ScriptInput.load(Path(f), profile) for r, f in files.items()}
+        starts = {r: seconds_of(f"--start {r}", s) for r, s in pairs(args.start, "--start").items()}
+        for r in (*scripts, *starts):
+            if r not in robots:
+                raise ValueError(f"scene {scene.name} holds robots {', '.join(robots)}, not {r!r}")
+        if not scripts:
+            raise ValueError("give at least one --script ROBOT=FILE")
+        seconds = args.seconds if args.seconds is not None else \
+            max(s.duration + starts.get(r, 0.0) for r, s in scripts.items()) + 2.0
+        if not seconds > 0 or not args.every > 0:
+            raise ValueError("--seconds and --every must be positive")
+    except (InputError, ValueError, OSError) as exc:
+        print(f"homie-robot rehearse: error: {exc}", file=sys.stderr)
+        return 2
+    props = tuple(p.name for p in scene.props if p.mass > 0)
+    try:
+        world = SharedWorld(profile, scene, robots)
+    except ValueError as exc:
+        print(f"homie-robot rehearse: error: {exc}", file=sys.stderr)
+        return 2
+    seen = rehearse(world, scripts, seconds, start_s=starts, track=props, record_every_s=args.every)
+    who = [f"{r}: {files[r]}" + (f" from {starts[r]:+g} s" if starts.get(r) else "") if r in scripts else f"{r}: at rest"
+           for r in robots]
+    print(f"scene {scene.name}, {seconds:g} s of physics; " + "; ".join(who))
+    print("t (s)  " + "  ".join(f"{n + ' x, y, z (m)':>24}" for n in props))
+    for i, t in enumerate(seen.times):
+        print(f"{t:5.1f}  " + "  ".join(f"{fmt(seen.bodies[n][i]):>24}" for n in props))
+    for n in props:
+        touching = sorted(world.touching(n))
+        print(f"{n} ends at {fmt(world.data.body(n).xpos)}, touching {', '.join(touching) or 'nothing'}")
+    world.close()
+    return 0
+
+
+def seconds_of(what: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{what}={text}: not a number of seconds") from None
+
+
+def fmt(v: np.ndarray) -> str:
+    return ", ".join(f"{x:.3f}" for x in v)
