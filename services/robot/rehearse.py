@@ -23,10 +23,11 @@ from homie_robot.targets import TargetShaper
 
 @dataclass
 class Rehearsal:
-    """What happened: time stamps and each tracked body's world position at them."""
+    """What happened: time stamps, each tracked body's world position and the world's qpos at them."""
 
     times: list[float] = field(default_factory=list)
     bodies: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    qpos: list[np.ndarray] = field(default_factory=list)
 
     def position(self, body: str, t: float) -> np.ndarray:
         """The body's position at the first recorded time >= t (the last one past the end)."""
@@ -59,6 +60,7 @@ def rehearse(world: SharedWorld, scripts: Mapping[str, ScriptInput], seconds: fl
         t = k * dt
         if k % every == 0:
             out.times.append(t)
+            out.qpos.append(world.data.qpos.copy())
             for name, i in body_ids.items():
                 out.bodies[name].append(world.data.xpos[i].copy())
         if k == ticks:

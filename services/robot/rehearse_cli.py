@@ -18,7 +18,7 @@ from homie_cockpit.inputs.script import ScriptInput
 from homie_common.profiles import load_profile
 from homie_common.scene import SCENES, get_scene
 from homie_robot.backends.shared_world import SharedWorld
-from homie_robot.rehearse import rehearse
+from homie_robot.rehearse import Rehearsal, rehearse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start that robot's script this much later (an operator who is not quite in time)")
     p.add_argument("--seconds", type=float, help="how long to run (default: the longest script plus 2 s)")
     p.add_argument("--every", type=float, default=2.0, help="print the props every this many seconds (default 2)")
+    p.add_argument("--frames", type=Path, metavar="PNG",
+                   help="also write every robot's head-camera view at each reported time: a row per robot")
     p.add_argument("--robot", action="append", metavar="ID",
                    help="robot ids in the scene's order, as given to homie-robot --scene (default g1a, g1b, ...)")
     p.add_argument("--profile", default="g1", help="robot profile (default g1)")
@@ -86,7 +88,40 @@ def main(argv: list[str] | None = None) -> int:
         touching = sorted(world.touching(n))
         print(f"{n} ends at {fmt(world.data.body(n).xpos)}, touching {', '.join(touching) or 'nothing'}")
     world.close()
+    if args.frames is not None:
+        from homie_video.sources import SourceError
+
+        try:
+            write_frames(args.frames, profile, scene.name, robots, seen)
+        except (SourceError, OSError) as exc:
+            print(f"homie-robot rehearse: error: {exc}", file=sys.stderr)
+            return 2
+        print(f"wrote {args.frames}")
     return 0
+
+
+def write_frames(path: Path, profile, scene: str, robots: list[str], seen: Rehearsal,
+                 width: int = 320, height: int = 240) -> None:
+    """A PNG grid: one row per robot, its head-camera view at each recorded time left to right."""
+    import cv2
+
+    from homie_common.state import SimWorld
+    from homie_video.sources.sim import SimRenderer, build_model
+
+    world = SimWorld(scene, tuple(robots))
+    columns = []
+    for robot in robots:
+        renderer = SimRenderer(build_model(profile, width, height, world=world, robot=robot), width, height)
+        try:
+            columns.append([renderer.render(q).copy() for q in seen.qpos])
+        finally:
+            renderer.close()
+    for robot, col in zip(robots, columns):
+        for t, tile in zip(seen.times, col):
+            cv2.putText(tile, f"{robot} {t:.1f} s", (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    grid = np.vstack([np.hstack(col) for col in columns])
+    if not cv2.imwrite(str(path), grid):
+        raise OSError(f"cannot write {path}")
 
 
 def seconds_of(what: str, text: str) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from homie_robot.cli import main
@@ -38,3 +39,18 @@ def test_the_report_follows_the_apple_into_g1as_hand(capsys):
 def test_bad_arguments_are_clear_errors(args, message, capsys):
     assert main(["rehearse", "--scene", "handover", *args]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_frames_show_each_robots_head_camera_over_time(tmp_path, capsys):
+    import cv2
+
+    out = tmp_path / "frames.png"
+    assert main(["rehearse", "--scene", "handover", "--script", f"g1a={MEET}", "--seconds", "2", "--every", "1",
+                 "--frames", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    grid = cv2.imread(str(out))
+    assert grid.shape == (2 * 240, 3 * 320, 3)  # a row per robot, a column per time (0, 1, 2 s)
+    view = lambda row, col: grid[240 * row + 30:240 * (row + 1), 320 * col:320 * (col + 1)].astype(int)  # below the label
+    assert np.abs(view(0, 0) - view(1, 0)).mean() > 5  # two cameras, two views
+    assert np.abs(view(0, 2) - view(0, 0)).mean() > 1  # g1a's arm came into view by 2 s
+    assert np.abs(view(1, 2) - view(1, 0)).mean() > 1  # and g1b sees it from across the pedestal
