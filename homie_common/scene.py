@@ -75,7 +75,9 @@ HANDOVER = SceneConfig(
     description="two robots facing each other across a pedestal with an apple on it",
     # Grasping friction: rehearsing examples/scripts/handover_{a,b}.txt with g1b's start moved
     # from -1.5 to +1.5 s in steps of 0.25 s, the apple ends in g1b's hand 10 of 13 times with
-    # these settings (every start from -1.0 to +1.25 s) and 0 of 13 with MuJoCo's defaults.
+    # these settings (every start from -1.0 to +1.25 s) and 0 of 13 with MuJoCo's defaults
+    # (the scripts were solved and tuned with these settings; earlier hand-made grasps under
+    # the defaults also lost the apple within seconds, squeezed out of the closing fingers).
     contact=ContactConfig(cone="elliptic", impratio=10.0),
 )
 
