@@ -53,25 +53,49 @@ class SimStates:
         self.session.close()
 
 
+class HandoverRun:
+    """`homie-robot --sim --scene handover` with a state recorder and the sim state of each robot."""
+
+    def __init__(self, tmp_path: Path, port: int) -> None:
+        self.tmp_path, self.port = tmp_path, port
+        self.proc = Proc([console_script("homie-robot"), "--sim", "--scene", "handover", "--listen",
+                          f"tcp/127.0.0.1:{port}"], tmp_path / "robots.log")
+        self.rec = {r: StateRecorder(port, r) for r in SOURCES}
+        self.sims = SimStates(port, list(SOURCES))
+        self.cockpits: list[Proc] = []
+
+    def __enter__(self) -> HandoverRun:
+        for r in self.rec.values():
+            r.wait_ready(self.proc)
+        return self
+
+    def drive(self, scripts: dict[str, Path], timeout: float) -> None:
+        """One scripted cockpit per robot, all at once; returns when every script has ended."""
+        for rid, script in scripts.items():
+            self.cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect",
+                                       f"tcp/127.0.0.1:{self.port}", "--source-id", str(SOURCES[rid]),
+                                       "--input", "script", str(script)], self.tmp_path / f"cockpit-{rid}.log"))
+        for c in self.cockpits:
+            assert c.wait(timeout=timeout) == 0, c.output()
+
+    def __exit__(self, *exc) -> None:
+        for c in self.cockpits:
+            c.stop()
+        for r in self.rec.values():
+            r.close()
+        self.sims.close()
+        self.proc.stop()
+
+
 def test_two_operators_drive_two_robots_in_one_world(tmp_path, port, g1):
     world_model = build_spec(g1, get_scene("handover"), ["g1a", "g1b"]).compile()
-    proc = Proc([console_script("homie-robot"), "--sim", "--scene", "handover", "--listen", f"tcp/127.0.0.1:{port}"],
-                tmp_path / "robots.log")
-    rec = {r: StateRecorder(port, r) for r in POSES}
-    sims = SimStates(port, list(POSES))
-    cockpits = []
-    try:
-        for r in rec.values():
-            r.wait_ready(proc)
-        for rid in POSES:
-            left, right = POSES[rid]
-            script = tmp_path / f"{rid}.txt"
-            script.write_text(f"0 left_arm={ZERO} right_arm={ZERO}\n1.0 left_arm={left} right_arm={right}\n4.0\n")
-            cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect", f"tcp/127.0.0.1:{port}",
-                                  "--source-id", str(SOURCES[rid]), "--input", "script", str(script)],
-                                 tmp_path / f"cockpit-{rid}.log"))
-        for c in cockpits:
-            assert c.wait(timeout=40) == 0, c.output()
+    with HandoverRun(tmp_path, port) as run:
+        scripts = {}
+        for rid, (left, right) in POSES.items():
+            scripts[rid] = tmp_path / f"{rid}.txt"
+            scripts[rid].write_text(f"0 left_arm={ZERO} right_arm={ZERO}\n1.0 left_arm={left} right_arm={right}\n4.0\n")
+        run.drive(scripts, timeout=40)
+        proc, rec, sims = run.proc, run.rec, run.sims
         snaps = {rid: rec[rid].snapshot() for rid in POSES}
         names = rec["g1a"].joint_names
         arm = [names.index(n) for n in names if "shoulder" in n or "elbow" in n or "wrist" in n]
@@ -93,41 +117,15 @@ def test_two_operators_drive_two_robots_in_one_world(tmp_path, port, g1):
                 target = np.array([float(x) for side in POSES[other] for x in side.split(",")])
                 assert np.abs(qpos[adr] - target).max() < 0.05, (rid, other)
         took = proc.terminate_and_time(signal.SIGTERM)
-    finally:
-        for c in cockpits:
-            c.stop()
-        for r in rec.values():
-            r.close()
-        sims.close()
-        proc.stop()
     assert proc.p.returncode == 0 and took < 2.0, proc.output()
 
 
 def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1):
     """handover_a.txt on g1a's cockpit, handover_b.txt on g1b's, through Zenoh into one world."""
-    proc = Proc([console_script("homie-robot"), "--sim", "--scene", "handover", "--listen", f"tcp/127.0.0.1:{port}"],
-                tmp_path / "robots.log")
-    rec = {r: StateRecorder(port, r) for r in SOURCES}
-    sims = SimStates(port, list(SOURCES))
-    cockpits = []
-    try:
-        for r in rec.values():
-            r.wait_ready(proc)
-        for rid, source in SOURCES.items():
-            cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect", f"tcp/127.0.0.1:{port}",
-                                  "--source-id", str(source), "--input", "script", str(SCRIPTS / f"handover_{rid[-1]}.txt")],
-                                 tmp_path / f"cockpit-{rid}.log"))
-        for c in cockpits:
-            assert c.wait(timeout=60) == 0, c.output()
+    with HandoverRun(tmp_path, port) as run:
+        run.drive({rid: SCRIPTS / f"handover_{rid[-1]}.txt" for rid in SOURCES}, timeout=60)
         time.sleep(1.5)  # the robots hold the scripts' last targets: the apple must stay put
-        qpos = sims.get("g1b")[2]
-    finally:
-        for c in cockpits:
-            c.stop()
-        for r in rec.values():
-            r.close()
-        sims.close()
-        proc.stop()
+        qpos = run.sims.get("g1b")[2]
     world = SharedWorld(g1, HANDOVER, list(SOURCES))
     world.data.qpos[:] = qpos
     mujoco.mj_forward(world.model, world.data)
