@@ -29,13 +29,6 @@ class ArmSolution:
     angle_error_deg: float  # hand frame to target frame (0 when no orientation was asked)
 
 
-def axis_rotation(axis: tuple[float, float, float], angle: float) -> np.ndarray:
-    quat, mat = np.zeros(4), np.zeros(9)
-    mujoco.mju_axisAngle2Quat(quat, np.asarray(axis, dtype=float), angle)
-    mujoco.mju_quat2Mat(mat, quat)
-    return mat.reshape(3, 3)
-
-
 def hand_frame(forward: tuple[float, float, float], palm: tuple[float, float, float], side: str) -> np.ndarray:
     """The wrist frame whose fingers point `forward` and whose palm faces `palm` (world vectors).
 

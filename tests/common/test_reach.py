@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from homie_common.reach import ARM_JOINTS, DEX3_GRIP, axis_rotation, hand_frame, solve_arm
+from homie_common.reach import ARM_JOINTS, DEX3_GRIP, hand_frame, solve_arm
 from homie_common.scene import HANDOVER, build_spec
 
 
@@ -49,7 +49,8 @@ def test_hand_frame_refuses_parallel_directions():
 def test_solution_puts_the_grip_point_on_the_target_with_the_asked_orientation(model):
     qpos = rest_qpos(model)
     apple = np.array(next(p.pos for p in HANDOVER.props if p.name == "apple"))
-    rot = axis_rotation((0.0, 0.0, 1.0), np.radians(-30)) @ hand_frame((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), "right")
+    yaw = np.radians(-30)
+    rot = hand_frame((np.cos(yaw), np.sin(yaw), 0.0), (0.0, 0.0, -1.0), "right")  # palm down, fingers forward-out
     sol = solve_arm(model, qpos, "g1a/", "right", apple, rot)
     point, frame = grip_and_frame(model, qpos, "g1a/", "right", sol.q)
     assert sol.position_error < 1e-3 and np.linalg.norm(point - apple) < 1e-3
