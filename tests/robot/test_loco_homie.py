@@ -6,13 +6,15 @@ these tests skip, saying so; the runner itself is covered by tests that need no 
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from homie_robot.backends.mujoco_sim import MujocoBackend
-from homie_robot.loco.evaluate import EvalConfig, UpperBodySampler, evaluation_episode, interpolated, run_episode
+from homie_robot.loco.evaluate import (EvalConfig, UpperBodySampler, evaluation_episode, interpolated, run_episode,
+                                       squat_sweep)
 from homie_robot.loco.runner import LocoRunner
 
 CKPT = Path(__file__).resolve().parents[3] / "shared" / "third_party" / "homie" / "deploy.onnx"
@@ -59,6 +61,23 @@ def test_squats_to_0_34_and_back(rig):
     assert r.survived
     assert np.abs(low - 0.34).mean() <= 0.02, low.mean()
     assert np.abs(back - 0.74).mean() <= 0.02, back.mean()
+
+
+def test_the_squat_sweep_reports_the_heights_and_knees_it_reached(rig):
+    stand, low = squat_sweep(*rig, [0.74, 0.34], hold_s=5.0)
+    assert stand.survived and low.survived
+    assert stand.reached == pytest.approx(0.74, abs=0.02) and low.reached == pytest.approx(0.34, abs=0.02)
+    assert low.knee > stand.knee + 1.0  # LOCO.md: HOMIE folds its knees to squat (2.4 rad at 0.34 m)
+
+
+def test_eval_loco_writes_the_squat_sweep_into_its_json(tmp_path):
+    from homie_robot.loco.eval_cli import SWEEP_HEIGHTS, main
+
+    out = tmp_path / "eval.json"
+    assert main(["--policy", str(CKPT), "--episodes", "1", "--squat-sweep", "--json", str(out)]) == 0
+    sweep = json.loads(out.read_text())["squat_sweep"]
+    assert [p["command"] for p in sweep] == SWEEP_HEIGHTS
+    assert all(abs(p["reached"] - p["command"]) < 0.04 for p in sweep if p["command"] >= 0.34), sweep
 
 
 def test_walking_with_random_arm_poses_every_second_survives_10_of_10(rig, g1):

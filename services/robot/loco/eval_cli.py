@@ -12,10 +12,11 @@ import numpy as np
 from homie_common.profiles import load_profile
 from homie_common.assets import AssetError
 from homie_robot.backends.mujoco_sim import MujocoBackend
-from homie_robot.loco.evaluate import EvalConfig, EpisodeResult, evaluation_episode
+from homie_robot.loco.evaluate import EvalConfig, EpisodeResult, SquatPoint, evaluation_episode, squat_sweep
 from homie_robot.loco.runner import LocoRunner
 
 PAPER_G1 = {"vx_error": 0.194, "yaw_error": 0.451, "height_error": 0.022, "living_time_s": 19.947}
+SWEEP_HEIGHTS = [0.74, 0.64, 0.54, 0.44, 0.34, 0.24]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--curriculum-ratio", type=float, default=1.0, help="upper-body range, 0..1 (default 1)")
     p.add_argument("--json", type=Path, help="write per-episode results and the summary")
     p.add_argument("--plot", type=Path, help="write a PNG: per-episode errors and one episode's tracking")
+    p.add_argument("--squat-sweep", action="store_true",
+                   help="also hold height commands 0.74 ... 0.24 m at zero velocity and report the heights reached")
     return p
 
 
@@ -54,6 +57,12 @@ def table(s: dict) -> str:
     ]
     out = ["| metric | this run | paper, G1 |", "|---|---|---|"]
     out += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    return "\n".join(out)
+
+
+def squat_table(points: list[SquatPoint]) -> str:
+    out = ["| height command (m) | reached (m) | knees (rad) | stayed up |", "|---|---|---|---|"]
+    out += [f"| {p.command:.2f} | {p.reached:.3f} | {p.knee:.2f} | {'yes' if p.survived else 'no'} |" for p in points]
     return "\n".join(out)
 
 
@@ -110,10 +119,17 @@ def main(argv: list[str]) -> int:
             progress.update(task, advance=1, status=f"survived {alive}/{len(results)}")
     summary = summarize(results)
     print(table(summary))
+    sweep = squat_sweep(runner, backend, SWEEP_HEIGHTS) if args.squat_sweep else []
+    if sweep:
+        print()
+        print(squat_table(sweep))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"policy": str(args.policy), "seed": args.seed, "config": vars(cfg),
-                                         "summary": summary, "episodes": [r.summary() for r in results]}, indent=2))
+        report = {"policy": str(args.policy), "seed": args.seed, "config": vars(cfg), "summary": summary,
+                  "episodes": [r.summary() for r in results]}
+        if sweep:
+            report["squat_sweep"] = [vars(p) for p in sweep]
+        args.json.write_text(json.dumps(report, indent=2))
     if args.plot:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
         plot(results, args.plot, f"eval-loco {Path(args.policy).name}: {args.episodes} episodes, seed {args.seed}")

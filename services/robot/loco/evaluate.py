@@ -179,3 +179,30 @@ def evaluation_episode(runner: LocoRunner, backend: MujocoBackend, cfg: EvalConf
     start = pr.default_pose[upper.idx]
     return run_episode(runner, backend, commands, interpolated(cfg.arms_every_s, upper, start), cfg.episode_s,
                        cfg.fall_gravity_xy, keep_trace)
+
+
+@dataclass
+class SquatPoint:
+    command: float  # m, the height command held
+    reached: float  # m, the policy's height over the hold's last `settle_s`
+    knee: float  # rad, mean of both knees at the end of the hold
+    survived: bool
+
+
+def squat_sweep(runner: LocoRunner, backend: MujocoBackend, heights: list[float], hold_s: float = 6.0,
+                settle_s: float = 2.0) -> list[SquatPoint]:
+    """Hold each height command at zero velocity from a fresh standing start, arms at rest.
+
+    Why: the episode errors mix walking and squatting; this says how low a policy really
+    goes, and with how much knee (HOMIE's checkpoint: 0.28 m with the knees at 2.5 rad).
+    """
+    pr = backend.profile
+    knees = [i for i, n in enumerate(pr.joint_names) if n.endswith("knee_joint")]
+    window = int(round(settle_s / DT))
+    out = []
+    for h in heights:
+        cmd = np.array([0.0, 0.0, 0.0, h])
+        res = run_episode(runner, backend, lambda t: cmd, None, hold_s, keep_trace=True)
+        reached = float(np.mean(res.trace["h"][-window:])) if res.trace["h"] else float("nan")
+        out.append(SquatPoint(h, reached, float(np.mean(backend.read().q[knees])), res.survived))
+    return out

@@ -21,6 +21,7 @@ from homie_common.profiles import RobotProfile, load_profile
 from . import rewards as R
 from .commands import sample_commands
 from .config import TrainConfig, cpu_threads
+from .crouch import build_table, lowest_sole_point, pitch_quat, sole_pitch
 from .curriculum import UpperBodyCurriculum
 from .sim import ModelPool, body_joints, build_model, layout, soles_world
 
@@ -126,6 +127,8 @@ class VecEnv:
         self.models = [self.pool.models[0]] * n  # each env's randomized model, kept current by reset
         self._out_state = np.zeros((n, cfg.sim.decimation, lay.nstate))
         self._out_sens = np.zeros((n, cfg.sim.decimation, self.model.nsensordata))
+        self.crouch = build_table(self.model, lay, names, self.q_default, p.height_offset)
+        self._fk = mujoco.MjData(self.model)  # scratch for placing crouched starts
         self.reset(np.arange(n))
         self.last_clean = np.zeros((n, fs), dtype=np.float32)
         self._obs_now()
@@ -156,14 +159,34 @@ class VecEnv:
         qpos[:, 3:7] = (1.0, 0.0, 0.0, 0.0)
         qvel[:] = 0.0
         qvel[:, 0:6] = rng.uniform(-ec.init_base_vel, ec.init_base_vel, size=(k, 6))
+        command = sample_commands(rng, k, ec)
+        if ec.crouch_start_fraction > 0:  # no draws otherwise: the paper's runs keep their sequence
+            self._crouch(qpos, qvel, command)
         self.phys[envs] = st
-        self.command[envs] = sample_commands(rng, k, ec)
+        self.command[envs] = command
         self.curriculum.reset(envs, rng)
         for a in (self.hist, self.action, self.action_prev, self.action_prev2, self.dq_prev, self.air_time,
                   self.ep_return):
             a[envs] = 0
         self.t[envs] = 0
         self.ep_len[envs] = 0
+
+    def _crouch(self, qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray) -> None:
+        """Put a share of the squat-command resets into the crouch for their height (crouch.py)."""
+        ec, rng = self.cfg.env, self.rng
+        squat = (np.abs(command[:, :3]).sum(axis=1) == 0) & (command[:, 3] < ec.walk_height)
+        pick = np.flatnonzero(squat & (rng.random(len(command)) < ec.crouch_start_fraction))
+        if pick.size == 0:
+            return
+        q, _, _ = self.crouch.pose(command[pick, 3])
+        q = q + rng.uniform(-ec.crouch_joint_offset, ec.crouch_joint_offset, size=q.shape)
+        j = self.crouch.joints
+        qpos[np.ix_(pick, self.lay.joint_qadr[j])] = np.clip(q, self.lower[j], self.upper[j])
+        qpos[pick, 3:7] = pitch_quat(sole_pitch(qpos[np.ix_(pick, self.lay.joint_qadr[j])]))
+        for i in pick:
+            qpos[i, 2] = 0.0
+            qpos[i, 2] = 0.005 - lowest_sole_point(self.model, self._fk, self.lay, qpos[i])  # 5 mm of drop
+        qvel[pick, 0:6] *= ec.crouch_base_vel
 
     def state_dict(self) -> dict:
         s = {k: getattr(self, k).copy() for k in STATE_KEYS}
