@@ -1,4 +1,4 @@
-"""Crouched starts: each crouch meets its height with flat soles, and only squat commands get one."""
+"""Crouched starts: each crouch meets its height with flat soles, and a share of the starts get one."""
 
 from __future__ import annotations
 
@@ -81,12 +81,14 @@ def knees(env: VecEnv) -> np.ndarray:
     return env.qpos()[:, env.lay.joint_qadr[env.knee_idx]].mean(axis=1)
 
 
-def test_only_squat_commands_start_crouched():
-    env = make_env(n=64, fraction=1.0, height=(0.3, 0.4), squat_fraction=0.5)
-    squat = env.command[:, 3] < 0.5
-    assert 10 < squat.sum() < 54
-    assert np.all(knees(env)[squat] > 1.8)
-    assert np.all(knees(env)[~squat] < 0.5)  # walking commands start from the default pose (knee 0.3)
+def test_crouched_starts_squat_and_the_other_starts_keep_their_commands():
+    env = make_env(n=64, fraction=0.5, height=(0.3, 0.4), squat_fraction=0.0)  # every draw walks
+    crouched = knees(env) > 1.8
+    assert 10 < crouched.sum() < 54
+    assert np.all(env.command[crouched, :3] == 0)
+    assert np.all((env.command[crouched, 3] >= 0.3) & (env.command[crouched, 3] <= 0.4))
+    assert np.all(np.abs(env.command[~crouched, :3]).sum(axis=1) > 0)  # still walking
+    assert np.all(knees(env)[~crouched] < 0.5)  # from the default pose (knee 0.3)
     env.close()
 
 

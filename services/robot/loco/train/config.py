@@ -43,7 +43,7 @@ class EnvConfig:
     yaw: tuple[float, float] = (-0.8, 0.8)
     height: tuple[float, float] = (0.24, 0.74)
     walk_height: float = 0.74
-    # Share of squat-command episodes that start crouched at the commanded height (crouch.py);
+    # Share of episodes that start as a squat, crouched at the commanded height (crouch.py);
     # 0 in the paper's recipe. Their base velocity is scaled by crouch_base_vel.
     crouch_start_fraction: float = 0.0
     crouch_base_vel: float = 0.2

@@ -172,12 +172,17 @@ class VecEnv:
         self.ep_len[envs] = 0
 
     def _crouch(self, qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray) -> None:
-        """Put a share of the squat-command resets into the crouch for their height (crouch.py)."""
+        """Turn a share of the resets into squats that start crouched at their height (crouch.py).
+
+        A share of all starts, not of squat commands: episodes last 20 s, so crouching only
+        the third that start squatting put a crouch in about 3 % of the env steps.
+        """
         ec, rng = self.cfg.env, self.rng
-        squat = (np.abs(command[:, :3]).sum(axis=1) == 0) & (command[:, 3] < ec.walk_height)
-        pick = np.flatnonzero(squat & (rng.random(len(command)) < ec.crouch_start_fraction))
+        pick = np.flatnonzero(rng.random(len(command)) < ec.crouch_start_fraction)
         if pick.size == 0:
             return
+        command[pick] = 0.0
+        command[pick, 3] = rng.uniform(*ec.height, size=pick.size)
         q, _, _ = self.crouch.pose(command[pick, 3])
         q = q + rng.uniform(-ec.crouch_joint_offset, ec.crouch_joint_offset, size=q.shape)
         j = self.crouch.joints
