@@ -6,12 +6,15 @@ Lives beside the checkpoint (`walk.onnx` -> `walk.toml`) or is named with
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+from homie_robot.loco.reference import SquatReference
 
 FRAME_FIXED = 4 + 3 + 3  # command, angular velocity, projected gravity
 
@@ -36,6 +39,7 @@ class PolicyProfile:
     default_pose: dict[str, float]
     kp: np.ndarray
     kd: np.ndarray
+    squat_reference: SquatReference | None = None  # leg-target offsets that follow the height command
 
     @property
     def frame_size(self) -> int:
@@ -79,6 +83,9 @@ def _parse(text: str, where: str) -> PolicyProfile:
         raise ValueError(f"policy profile {where}: scales.command needs 4 values")
     if len(p.kp) != len(p.actions) or len(p.kd) != len(p.actions):
         raise ValueError(f"policy profile {where}: gains need one kp and kd per action joint ({len(p.actions)})")
+    if "squat_reference" in raw:
+        ref = SquatReference.from_table(raw["squat_reference"], len(p.actions), where)
+        p = dataclasses.replace(p, squat_reference=ref)
     return p
 
 

@@ -39,6 +39,8 @@ class LocoRunner:
         self._kp = np.concatenate([profile.kp, held_kp])
         self._kd = np.concatenate([profile.kd, held_kd])
         self.last_raw = np.zeros(self._n_act, dtype=np.float32)
+        self.reference = profile.squat_reference
+        self.reference_height = self.reference.top if self.reference else 0.0
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, robot: RobotProfile, profile: str | None = None) -> "LocoRunner":
@@ -49,6 +51,8 @@ class LocoRunner:
     def reset(self) -> None:
         self.obs.reset()
         self.last_raw[:] = 0.0
+        if self.reference:
+            self.reference_height = self.reference.top
 
     def step(self, r: BackendReading, command: np.ndarray) -> LegCommand:
         """One policy step: `command` is C_t = [vx, vy, yaw_rate, height]."""
@@ -56,7 +60,11 @@ class LocoRunner:
         raw = np.clip(np.asarray(self.policy(obs), dtype=np.float32), -self.profile.action_clip, self.profile.action_clip)
         self.obs.last_action[:] = raw
         self.last_raw = raw
-        q = np.concatenate([self._act_default + self.profile.action_scale * raw, self._held_q])
+        legs = self._act_default + self.profile.action_scale * raw
+        if self.reference:
+            self.reference_height = float(self.reference.follow(np.array(self.reference_height), np.array(command[3])))
+            legs = legs + self.reference.offset(np.array([self.reference_height]))[0]
+        q = np.concatenate([legs, self._held_q])
         return LegCommand(self._idx, q, self._kp, self._kd)
 
     def height(self, r: BackendReading) -> float:

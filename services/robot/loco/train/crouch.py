@@ -96,3 +96,17 @@ def build_table(model: mujoco.MjModel, lay: Layout, names: list[str], q_default:
         heights.append(-float(d.xpos[feet, 2].mean()) + height_offset)  # pelvis at 0: minus the feet's height
         pitches.append(pitch)
     return CrouchTable(joints, q_stand, q_deep, s, np.array(heights), np.array(zs), np.array(pitches))
+
+
+def reference_offsets(table: CrouchTable, names: list[str], actions: tuple[str, ...], heights: np.ndarray,
+                      walk_height: float) -> np.ndarray:
+    """Leg-target offsets [K, A] of the crouch at each height against the one at the walking height.
+
+    What a profile's `[squat_reference]` holds (reference.py); only the pitch joints move.
+    """
+    q, _, _ = table.pose(np.asarray(heights, dtype=np.float64))
+    q_walk, _, _ = table.pose(np.array([walk_height]))
+    out = np.zeros((len(heights), len(actions)))
+    for c, j in enumerate(table.joints):
+        out[:, actions.index(names[j])] = q[:, c] - q_walk[0, c]
+    return out

@@ -50,7 +50,7 @@ class StepResult:
 
 
 STATE_KEYS = ("phys", "model_idx", "hist", "command", "action", "action_prev", "action_prev2", "dq_prev", "t",
-              "air_time", "ep_return", "ep_len")
+              "air_time", "ep_return", "ep_len", "ref_height")
 
 
 class VecEnv:
@@ -117,6 +117,8 @@ class VecEnv:
         self.air_time = np.zeros((n, 2))
         self.ep_return = np.zeros(n)
         self.ep_len = np.zeros(n, dtype=np.int64)
+        self.reference = p.squat_reference  # None for the paper's profile: targets are default + scale x action
+        self.ref_height = np.full(n, self.reference.top if self.reference else 0.0)
         self._home = np.zeros(lay.nstate)
         d = mujoco.MjData(self.model)
         mujoco.mj_resetData(self.model, d)
@@ -160,10 +162,14 @@ class VecEnv:
         qvel[:] = 0.0
         qvel[:, 0:6] = rng.uniform(-ec.init_base_vel, ec.init_base_vel, size=(k, 6))
         command = sample_commands(rng, k, ec)
-        if ec.crouch_start_fraction > 0:  # no draws otherwise: the paper's runs keep their sequence
-            self._crouch(qpos, qvel, command)
+        # no draws without crouched starts: the paper's runs keep their random sequence
+        crouched = self._crouch(qpos, qvel, command) if ec.crouch_start_fraction > 0 else np.zeros(0, dtype=int)
         self.phys[envs] = st
         self.command[envs] = command
+        if self.reference:  # everyone starts standing, but a crouched start is already down at its command
+            self.ref_height[envs] = self.reference.top
+            self.ref_height[envs[crouched]] = np.clip(command[crouched, 3], self.reference.heights[-1],
+                                                      self.reference.top)
         self.curriculum.reset(envs, rng)
         for a in (self.hist, self.action, self.action_prev, self.action_prev2, self.dq_prev, self.air_time,
                   self.ep_return):
@@ -171,8 +177,10 @@ class VecEnv:
         self.t[envs] = 0
         self.ep_len[envs] = 0
 
-    def _crouch(self, qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray) -> None:
+    def _crouch(self, qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Turn a share of the resets into squats that start crouched at their height (crouch.py).
+
+        Returns which of them (indices into the arguments' rows).
 
         A share of all starts, not of squat commands: episodes last 20 s, so crouching only
         the third that start squatting put a crouch in about 3 % of the env steps.
@@ -180,7 +188,7 @@ class VecEnv:
         ec, rng = self.cfg.env, self.rng
         pick = np.flatnonzero(rng.random(len(command)) < ec.crouch_start_fraction)
         if pick.size == 0:
-            return
+            return pick
         command[pick] = 0.0
         command[pick, 3] = rng.uniform(*ec.height, size=pick.size)
         q, _, _ = self.crouch.pose(command[pick, 3])
@@ -192,6 +200,7 @@ class VecEnv:
             qpos[i, 2] = 0.0
             qpos[i, 2] = 0.005 - lowest_sole_point(self.model, self._fk, self.lay, qpos[i])  # 5 mm of drop
         qvel[pick, 0:6] *= ec.crouch_base_vel
+        return pick
 
     def state_dict(self) -> dict:
         s = {k: getattr(self, k).copy() for k in STATE_KEYS}
@@ -202,7 +211,8 @@ class VecEnv:
 
     def load_state_dict(self, s: dict) -> None:
         for k in STATE_KEYS:
-            getattr(self, k)[...] = s[k]
+            if k in s:  # states from before a key existed keep its fresh value (ref_height: standing)
+                getattr(self, k)[...] = s[k]
         self.models = [self.pool.models[i] for i in self.model_idx]
         c = self.curriculum
         c.start[...], c.goal[...], c.phase[...] = s["cur_start"], s["cur_goal"], s["cur_phase"]
@@ -255,6 +265,12 @@ class VecEnv:
         self.action[:] = a
         target = np.tile(self.q_default, (self.n, 1))
         target[:, lay.leg_idx] = self.leg_default + p.action_scale * a
+        action_low, action_high = self.action_low, self.action_high
+        if self.reference:  # the runner does the same (reference.py)
+            self.ref_height[:] = self.reference.follow(self.ref_height, self.command[:, 3])
+            offset = self.reference.offset(self.ref_height)
+            target[:, lay.leg_idx] += offset
+            action_low, action_high = action_low - offset / p.action_scale, action_high - offset / p.action_scale
         target[:, lay.upper_idx] = self.curriculum.step(rng)
         self.ctrl[:, :, lay.act] = target[:, None, :]
         q_before, dq_before = self.qpos()[:, lay.joint_qadr].copy(), self.qvel()[:, lay.joint_vadr].copy()
@@ -300,7 +316,7 @@ class VecEnv:
             q_lower=self.soft_lower, q_upper=self.soft_upper, knee_idx=self.knee_idx,
             knee_range=(self.lower[self.knee_idx], self.upper[self.knee_idx]), hip_idx=self.hip_idx,
             ankle_idx=self.ankle_idx, torque=torque, torque_demand=demand, effort=self.effort, q_target=target,
-            action_low=self.action_low, action_high=self.action_high, sole_corners=corners,
+            action_low=action_low, action_high=action_high, sole_corners=corners,
             base_lin_vel=k["body_lin_vel"], action=self.action, action_prev=self.action_prev,
             action_prev2=self.action_prev2, foot_pos=foot_pos, foot_vel=foot_vel, foot_force=con[:, :, 1:],
             contact=contact, first_contact=first, air_time=air_before, feet_lateral=lateral(foot_pos),

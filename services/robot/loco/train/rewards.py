@@ -37,7 +37,7 @@ class StepData:
     torque_demand: np.ndarray  # [N, J] what the PD asked for
     effort: np.ndarray  # [J] motor torque limits
     q_target: np.ndarray  # [N, J] PD targets
-    action_low: np.ndarray  # [A] raw actions whose leg targets reach the joint range's ends
+    action_low: np.ndarray  # [A] or [N, A] raw actions whose leg targets reach the joint range's ends
     action_high: np.ndarray
     sole_corners: np.ndarray  # [N, 2, 4, 3] world corners of each sole
     base_lin_vel: np.ndarray  # [N, 3] body frame
