@@ -116,6 +116,21 @@ def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path)
         assert torch.equal(p["exp_avg"], state["est_optimizer"]["state"][name]["exp_avg"])
 
 
+def test_publish_keeps_a_higher_ranked_policy_and_still_writes_the_latest(tiny_run, tmp_path):
+    dest = tmp_path / "ckpt"
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "1"]) == 0
+    ev = json.loads((dest / "eval.json").read_text())
+    ev["summary"]["survival"] = 2.0  # no policy can beat this one now
+    (dest / "eval.json").write_text(json.dumps(ev))
+    (dest / "policy.toml").write_text((dest / "policy.toml").read_text() + "# the published one\n")
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
+    assert (dest / "policy.toml").read_text().endswith("# the published one\n")  # kept
+    assert json.loads((dest / "eval.json").read_text())["summary"]["survival"] == 2.0
+    latest = json.loads((dest / "latest" / "eval.json").read_text())
+    assert latest["summary"]["episodes"] == 2  # the second scoring, not the first
+    assert all((dest / "latest" / n).is_file() for n in ("policy.pt", "policy.toml", "eval.png"))
+
+
 @pytest.mark.parametrize("name", ["g1.toml", "g1_paper.toml", "tiny.toml"])
 def test_shipped_configs_load(name):
     cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath(f"configs/{name}"))))

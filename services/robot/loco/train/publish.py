@@ -4,8 +4,9 @@
 
 Scores `policy_last.pt` with eval-loco (the paper's protocol, random upper-body poses), and
 if it beats the published one (survival, then living time, then height error) copies the
-policy, its profile, the eval JSON and plot. The resume state is always refreshed, split
-in two files so each stays under 10 MB.
+policy, its profile, the eval JSON and plot. The same four always go to `latest/` too, so
+a run's newest policy can be tried even while the published one ranks higher. The resume
+state is always refreshed, split in files so each stays under 10 MB.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     for ext in (".pt", ".toml"):
         shutil.copyfile(a.run / f"policy_last{ext}", staging / f"policy{ext}")
     rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(a.seed),
-                        "--json", str(staging / "eval.json"), "--plot", str(staging / "eval.png")])
+                        "--json", str(staging / "eval.json"), "--plot", str(staging / "eval.png"), "--squat-sweep"])
     if rc != 0:
         return rc
     new = json.loads((staging / "eval.json").read_text())
@@ -59,8 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     (staging / "eval.json").write_text(json.dumps(new, indent=2))
     old_path = a.dest / "eval.json"
     better = not old_path.is_file() or score(new["summary"]) > score(json.loads(old_path.read_text())["summary"])
-    if better:
-        for name in ("policy.pt", "policy.toml", "eval.json", "eval.png"):
+    (a.dest / "latest").mkdir(exist_ok=True)
+    for name in ("policy.pt", "policy.toml", "eval.json", "eval.png"):
+        shutil.copyfile(staging / name, a.dest / "latest" / name)
+        if better:
             shutil.copyfile(staging / name, a.dest / name)
     for name in ("metrics.csv", "learning_curves.png"):
         if (a.run / name).is_file():
