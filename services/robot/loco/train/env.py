@@ -180,10 +180,9 @@ class VecEnv:
     def _crouch(self, qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray) -> np.ndarray:
         """Turn a share of the resets into squats that start crouched at their height (crouch.py).
 
-        Returns which of them (indices into the arguments' rows).
-
         A share of all starts, not of squat commands: episodes last 20 s, so crouching only
-        the third that start squatting put a crouch in about 3 % of the env steps.
+        the third that start squatting put a crouch in about 3 % of the env steps. Returns
+        the crouched rows (indices into the arguments).
         """
         ec, rng = self.cfg.env, self.rng
         pick = np.flatnonzero(rng.random(len(command)) < ec.crouch_start_fraction)
