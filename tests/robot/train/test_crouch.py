@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 from homie_robot.loco.train.config import TrainConfig
+from homie_robot.loco.train.crouch import sole_pitch
 from homie_robot.loco.train.env import VecEnv
 from homie_robot.loco.train.sim import soles_world
 
@@ -31,16 +32,15 @@ def test_blends_go_from_standing_to_the_deep_squat_and_get_lower(table):
     assert np.all(np.diff(table.height) < 0)
     assert table.height[0] == pytest.approx(0.77, abs=0.02)  # the default pose stands a little above 0.74
     assert table.height[-1] == pytest.approx(0.28, abs=0.02)  # where HOMIE's checkpoint holds this pose
-    q, _, pitch = table.pose(np.array([0.74, 0.28]))
+    q = table.pose(np.array([0.74, 0.28]))
     assert np.all(q[1] == pytest.approx(table.q_deep, abs=0.05))
-    assert pitch[1] > 0.2  # the pelvis leans forward as the knees fold
+    assert sole_pitch(q)[1] > 0.2  # the pelvis leans forward as the knees fold
 
 
 def test_heights_out_of_range_take_the_nearest_crouch(table):
-    q, z, _ = table.pose(np.array([0.05, 2.0]))
+    q = table.pose(np.array([0.05, 2.0]))
     assert np.all(q[0] == pytest.approx(table.q_deep))
     assert np.all(q[1] == pytest.approx(table.q_stand))
-    assert z[0] < z[1]
 
 
 @pytest.mark.parametrize("height", [0.3, 0.45, 0.6])
@@ -65,7 +65,7 @@ def test_a_crouched_start_meets_its_command_with_both_soles_flat_on_the_floor(he
 def test_the_deep_squat_held_at_its_pose_stays_up():
     """The template is a pose a G1 can hold: PD on its angles keeps it low for a second."""
     env = make_env(fraction=1.0, height=(0.3, 0.3))
-    q, _, _ = env.crouch.pose(np.full(env.n, 0.3))
+    q = env.crouch.pose(np.full(env.n, 0.3))
     legs = list(env.lay.leg_idx)
     action = np.zeros((env.n, env.n_act))
     for c, j in enumerate(env.crouch.joints):

@@ -31,22 +31,19 @@ SIDES = ("left", "right")
 
 @dataclass
 class CrouchTable:
-    """Blends s with what they give: the height measure, pelvis height and pelvis pitch."""
+    """Blends s of the legs' pitch joints with the height command each one meets."""
 
     joints: np.ndarray  # [3 * 2] indices of hip pitch, knee, ankle pitch of both legs, into the body joints
     q_stand: np.ndarray  # [6] their default angles
     q_deep: np.ndarray  # [6] the deep squat's
     s: np.ndarray  # [K] increasing blends
     height: np.ndarray  # [K] the height command each blend meets (decreasing)
-    pelvis_z: np.ndarray  # [K] pelvis above the floor with both soles on it
-    pitch: np.ndarray  # [K] pelvis pitch that keeps the soles flat
 
-    def pose(self, height: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Leg pitch angles [k, 6], pelvis z [k] and pitch [k] of the crouch nearest each height."""
+    def pose(self, height: np.ndarray) -> np.ndarray:
+        """Leg pitch angles [k, 6] of the crouch nearest each height (the pelvis: sole_pitch, lowest_sole_point)."""
         h = np.clip(height, self.height[-1], self.height[0])
         s = np.interp(-h, -self.height, self.s)  # np.interp needs increasing x
-        q = self.q_stand + s[:, None] * (self.q_deep - self.q_stand)
-        return q, np.interp(s, self.s, self.pelvis_z), np.interp(s, self.s, self.pitch)
+        return self.q_stand + s[:, None] * (self.q_deep - self.q_stand)
 
 
 def pitch_quat(pitch: np.ndarray) -> np.ndarray:
@@ -84,7 +81,7 @@ def build_table(model: mujoco.MjModel, lay: Layout, names: list[str], q_default:
     d = mujoco.MjData(model)
     base = d.qpos.copy()
     base[lay.joint_qadr] = q_default
-    heights, zs, pitches = [], [], []
+    heights = []
     feet = [model.body(name).id for name in FEET]
     for blend in s:
         q = (q_stand + blend * (q_deep - q_stand))[None, :]
@@ -93,10 +90,10 @@ def build_table(model: mujoco.MjModel, lay: Layout, names: list[str], q_default:
         qpos[lay.joint_qadr[joints]] = q[0]
         qpos[0:3] = 0.0
         qpos[3:7] = pitch_quat(np.array([pitch]))[0]
-        zs.append(-lowest_sole_point(model, d, lay, qpos))
+        d.qpos[:] = qpos
+        mujoco.mj_kinematics(model, d)
         heights.append(-float(d.xpos[feet, 2].mean()) + height_offset)  # pelvis at 0: minus the feet's height
-        pitches.append(pitch)
-    return CrouchTable(joints, q_stand, q_deep, s, np.array(heights), np.array(zs), np.array(pitches))
+    return CrouchTable(joints, q_stand, q_deep, s, np.array(heights))
 
 
 def reference_offsets(table: CrouchTable, names: list[str], actions: tuple[str, ...], heights: np.ndarray,
@@ -105,8 +102,8 @@ def reference_offsets(table: CrouchTable, names: list[str], actions: tuple[str, 
 
     What a profile's `[squat_reference]` holds (reference.py); only the pitch joints move.
     """
-    q, _, _ = table.pose(np.asarray(heights, dtype=np.float64))
-    q_walk, _, _ = table.pose(np.array([walk_height]))
+    q = table.pose(np.asarray(heights, dtype=np.float64))
+    q_walk = table.pose(np.array([walk_height]))
     out = np.zeros((len(heights), len(actions)))
     for c, j in enumerate(table.joints):
         out[:, actions.index(names[j])] = q[:, c] - q_walk[0, c]

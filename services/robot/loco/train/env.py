@@ -190,7 +190,7 @@ class VecEnv:
             return pick
         command[pick] = 0.0
         command[pick, 3] = rng.uniform(*ec.height, size=pick.size)
-        q, _, _ = self.crouch.pose(command[pick, 3])
+        q = self.crouch.pose(command[pick, 3])
         q = q + rng.uniform(-ec.crouch_joint_offset, ec.crouch_joint_offset, size=q.shape)
         j = self.crouch.joints
         qpos[np.ix_(pick, self.lay.joint_qadr[j])] = np.clip(q, self.lower[j], self.upper[j])
