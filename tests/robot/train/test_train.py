@@ -137,3 +137,18 @@ def test_shipped_configs_load(name):
     assert cfg.env.num_envs > 0 and cfg.ppo.epochs > 0
     if name == "g1_paper.toml":
         assert (cfg.env.num_envs, cfg.ppo.steps_per_iter, cfg.ppo.epochs, cfg.ppo.minibatches) == (4096, 50, 5, 4)
+
+
+def _summary(survival: float, height: float, vx: float = 0.3, yaw: float = 0.6) -> dict:
+    return {"survival": survival, "living_time_s": {"mean": 20 * survival}, "height_error": {"mean": height},
+            "vx_error": {"mean": vx}, "yaw_error": {"mean": yaw}}
+
+
+def test_publish_ranks_a_stage_a_pass_above_a_longer_survivor_that_misses_height():
+    stands_tall = _summary(0.99, 0.090)  # survives, ignores the height command
+    squats = _summary(0.95, 0.030)       # just meets stage A
+    assert publish.stages(squats) == {"stage_a": True, "stage_b": False}
+    assert publish.stages(stands_tall) == {"stage_a": False, "stage_b": False}
+    assert publish.score(squats) > publish.score(stands_tall)
+    assert publish.score(_summary(0.95, 0.03, 0.19, 0.44)) > publish.score(_summary(1.0, 0.01))  # stage B first
+    assert publish.score(_summary(0.97, 0.03)) > publish.score(squats)  # then survival

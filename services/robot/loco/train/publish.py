@@ -3,10 +3,12 @@
     python -m homie_robot.loco.train.publish --run runs/g1 --dest services/robot/loco/checkpoints/homie_mj_g1
 
 Scores `policy_last.pt` with eval-loco (the paper's protocol, random upper-body poses), and
-if it beats the published one (survival, then living time, then height error) copies the
-policy, its profile, the eval JSON and plot. The same four always go to `latest/` too, so
-a run's newest policy can be tried even while the published one ranks higher. The resume
-state is always refreshed, split in files so each stays under 10 MB.
+if it beats the published one copies the policy, its profile, the eval JSON and plot. The
+same four always go to `latest/` too, so a run's newest policy can be tried even while the
+published one ranks higher. Ranking: stages passed first (stage A is what makes a policy the
+`--sim` default, so a policy meeting it beats one that survives longer without tracking
+height), then survival, living time and height error. The resume state is always refreshed,
+split in files so each stays under 10 MB.
 """
 
 from __future__ import annotations
@@ -26,8 +28,10 @@ STAGE_A = {"survival": 0.95, "height_error": 0.04}
 STAGE_B = {"vx_error": 0.2, "yaw_error": 0.45}
 
 
-def score(summary: dict) -> tuple[float, float, float]:
-    return (summary["survival"], summary["living_time_s"]["mean"], -summary["height_error"]["mean"])
+def score(summary: dict) -> tuple[bool, bool, float, float, float]:
+    passed = stages(summary)
+    return (passed["stage_b"], passed["stage_a"], summary["survival"], summary["living_time_s"]["mean"],
+            -summary["height_error"]["mean"])
 
 
 def stages(summary: dict) -> dict[str, bool]:
