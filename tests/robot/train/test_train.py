@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import json
+import shutil
 from importlib import resources
 from pathlib import Path
 
@@ -137,6 +139,18 @@ def test_shipped_configs_load(name):
     assert cfg.env.num_envs > 0 and cfg.ppo.epochs > 0
     if name == "g1_paper.toml":
         assert (cfg.env.num_envs, cfg.ppo.steps_per_iter, cfg.ppo.epochs, cfg.ppo.minibatches) == (4096, 50, 5, 4)
+
+
+def test_publish_scores_a_kept_iteration_with_that_iterations_step_count(tiny_run, tmp_path):
+    dest = tmp_path / "ckpt"
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "2", "--episodes", "1"]) == 2  # none kept
+    for ext in (".pt", ".toml"):
+        shutil.copyfile(tiny_run / f"policy_last{ext}", tiny_run / f"policy_000002{ext}")
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "2", "--episodes", "1"]) == 0
+    steps = {r["iteration"]: int(r["env_steps"]) for r in csv.DictReader((tiny_run / "metrics.csv").read_text().splitlines())}
+    training = json.loads((dest / "eval.json").read_text())["training"]
+    assert training["iteration"] == 2 and training["env_steps"] == steps["2"] < steps["3"]
+    assert Trainer.resume(dest / "resume", tmp_path / "again").iteration == int(max(steps, key=int))  # the newest state
 
 
 def _summary(survival: float, height: float, vx: float = 0.3, yaw: float = 0.6) -> dict:

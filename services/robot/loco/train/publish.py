@@ -2,8 +2,9 @@
 
     python -m homie_robot.loco.train.publish --run runs/g1 --dest services/robot/loco/checkpoints/homie_mj_g1
 
-Scores `policy_last.pt` with eval-loco (the paper's protocol, random upper-body poses), and
-if it beats the published one copies the policy, its profile, the eval JSON and plot. The
+Scores `policy_last.pt` (or, with `--iteration N`, the run's kept `policy_<N>.pt`) with
+eval-loco (the paper's protocol, random upper-body poses), and if it beats the published
+one copies the policy, its profile, the eval JSON and plot. The
 same four always go to `latest/` too, so a run's newest policy can be tried even while the
 published one ranks higher. Ranking: stages passed first (stage A is what makes a policy the
 `--sim` default, so a policy meeting it beats one that survives longer without tracking
@@ -14,6 +15,7 @@ split in files so each stays under 10 MB.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import shutil
 import sys
@@ -40,26 +42,44 @@ def stages(summary: dict) -> dict[str, bool]:
     return {"stage_a": a, "stage_b": b}
 
 
+def env_steps_at(run: Path, iteration: int, state: dict) -> int:
+    """Env steps at the end of `iteration`: the state's own count, else its row in the run's metrics."""
+    if iteration == int(state["iteration"]):
+        return int(state["env_steps"])
+    with open(run / "metrics.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            if int(row["iteration"]) == iteration:
+                return int(row["env_steps"])
+    raise ValueError(f"iteration {iteration} is not in {run / 'metrics.csv'}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m homie_robot.loco.train.publish", description=__doc__.split("\n")[0])
     ap.add_argument("--run", type=Path, required=True)
     ap.add_argument("--dest", type=Path, required=True)
     ap.add_argument("--episodes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--iteration", type=int,
+                    help="score the kept policy of this iteration instead of the newest (the resume state stays the newest)")
     a = ap.parse_args(argv)
-    a.dest.mkdir(parents=True, exist_ok=True)
     state = load_state(a.run / "state.pt")
+    source = "policy_last" if a.iteration is None else f"policy_{a.iteration:06d}"
+    if not (a.run / f"{source}.pt").is_file():
+        print(f"publish: error: {a.run / source}.pt does not exist (the run keeps every keep_every-th)", file=sys.stderr)
+        return 2
+    iteration = int(state["iteration"]) if a.iteration is None else a.iteration
+    a.dest.mkdir(parents=True, exist_ok=True)
     staging = a.run / "publish"
     staging.mkdir(exist_ok=True)
     # export-time snapshot: copy first so the trainer can overwrite policy_last meanwhile
     for ext in (".pt", ".toml"):
-        shutil.copyfile(a.run / f"policy_last{ext}", staging / f"policy{ext}")
+        shutil.copyfile(a.run / f"{source}{ext}", staging / f"policy{ext}")
     rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(a.seed),
                         "--json", str(staging / "eval.json"), "--plot", str(staging / "eval.png"), "--squat-sweep"])
     if rc != 0:
         return rc
     new = json.loads((staging / "eval.json").read_text())
-    new["training"] = {"iteration": int(state["iteration"]), "env_steps": int(state["env_steps"]),
+    new["training"] = {"iteration": iteration, "env_steps": env_steps_at(a.run, iteration, state),
                        **stages(new["summary"])}
     (staging / "eval.json").write_text(json.dumps(new, indent=2))
     old_path = a.dest / "eval.json"
@@ -79,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"publish: error: over the repository's 10 MB file limit: {', '.join(too_big)}", file=sys.stderr)
         return 1
     s = new["summary"]
-    print(f"iteration {state['iteration']}, {state['env_steps']} env steps: survival {s['survival']:.2f}, "
+    t = new["training"]
+    print(f"iteration {t['iteration']}, {t['env_steps']} env steps: survival {s['survival']:.2f}, "
           f"height error {s['height_error']['mean']:.3f} m, vx error {s['vx_error']['mean']:.3f}, "
           f"yaw error {s['yaw_error']['mean']:.3f}; {'published' if better else 'kept the published one'}")
     return 0
