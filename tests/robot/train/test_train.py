@@ -146,6 +146,9 @@ def test_publish_scores_a_kept_iteration_with_that_iterations_step_count(tiny_ru
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "2", "--episodes", "1"]) == 2  # none kept
     for ext in (".pt", ".toml"):
         shutil.copyfile(tiny_run / f"policy_last{ext}", tiny_run / f"policy_000002{ext}")
+        shutil.copyfile(tiny_run / f"policy_last{ext}", tiny_run / f"policy_000099{ext}")
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "99"]) == 2  # not in the metrics
+    assert not dest.exists()  # refused before scoring or writing anything
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "2", "--episodes", "1"]) == 0
     steps = {r["iteration"]: int(r["env_steps"]) for r in csv.DictReader((tiny_run / "metrics.csv").read_text().splitlines())}
     training = json.loads((dest / "eval.json").read_text())["training"]

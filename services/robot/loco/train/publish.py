@@ -4,9 +4,9 @@
 
 Scores `policy_last.pt` (or, with `--iteration N`, the run's kept `policy_<N>.pt`) with
 eval-loco (the paper's protocol, random upper-body poses), and if it beats the published
-one copies the policy, its profile, the eval JSON and plot. The
-same four always go to `latest/` too, so a run's newest policy can be tried even while the
-published one ranks higher. Ranking: stages passed first (stage A is what makes a policy the
+one copies the policy, its profile, the eval JSON and plot. The same four always go to
+`latest/` too, so a run's newest policy can be tried even while the published one ranks
+higher. Ranking: stages passed first (stage A is what makes a policy the
 `--sim` default, so a policy meeting it beats one that survives longer without tracking
 height), then survival, living time and height error. The resume state is always refreshed,
 split in files so each stays under 10 MB.
@@ -68,6 +68,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"publish: error: {a.run / source}.pt does not exist (the run keeps every keep_every-th)", file=sys.stderr)
         return 2
     iteration = int(state["iteration"]) if a.iteration is None else a.iteration
+    try:
+        env_steps = env_steps_at(a.run, iteration, state)
+    except ValueError as exc:
+        print(f"publish: error: {exc}", file=sys.stderr)
+        return 2
     a.dest.mkdir(parents=True, exist_ok=True)
     staging = a.run / "publish"
     staging.mkdir(exist_ok=True)
@@ -79,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     if rc != 0:
         return rc
     new = json.loads((staging / "eval.json").read_text())
-    new["training"] = {"iteration": iteration, "env_steps": env_steps_at(a.run, iteration, state),
+    new["training"] = {"iteration": iteration, "env_steps": env_steps,
                        **stages(new["summary"])}
     (staging / "eval.json").write_text(json.dumps(new, indent=2))
     old_path = a.dest / "eval.json"
