@@ -63,6 +63,9 @@ class CurriculumConfig:
 class RewardConfig:
     knee_enabled: bool = True  # r_knee, the squat-knee term
     only_positive: bool = True  # clip each step's total at 0 so that dying early never pays
+    # Reward on the step an episode falls, added after that clip (so it can be negative); 0, as
+    # in the paper's table. Not a time-out: those are bootstrapped, not ended.
+    termination: float = 0.0
     sigma: float = 0.25
     scales: dict[str, float] = field(
         default_factory=lambda: {

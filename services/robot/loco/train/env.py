@@ -323,6 +323,7 @@ class VecEnv:
         terms = R.terms(sdata, cfg.rewards)
         reward = R.total(terms, cfg.rewards)
         fell = (np.linalg.norm(k["gravity"][:, :2], axis=1) > cfg.env.fall_gravity_xy) | ~np.isfinite(self.phys).all(1)
+        reward = R.with_termination(reward, fell, cfg.rewards)
         timeout = self.t >= self.max_steps
         done = fell | timeout
         self.ep_return += reward

@@ -118,3 +118,13 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
 def total(t: dict[str, np.ndarray], cfg: RewardConfig) -> np.ndarray:
     r = sum(cfg.scales[k] * DT * v for k, v in t.items())
     return np.maximum(r, 0.0) if cfg.only_positive else r
+
+
+def with_termination(reward: np.ndarray, fell: np.ndarray, cfg: RewardConfig) -> np.ndarray:
+    """The step's reward plus `cfg.termination` where the robot fell.
+
+    Why after the clip: with only positive steps, a fall costs the episode only the rewards
+    it no longer earns (about 5 at our return rate and γ 0.99); a penalty makes it cost more
+    than that, which the clip would otherwise swallow.
+    """
+    return reward + cfg.termination * fell.astype(reward.dtype)
