@@ -110,7 +110,8 @@ def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path)
         assert (dest / name).is_file(), name
         assert (dest / name).stat().st_size < 10e6, name
     ev = json.loads((dest / "eval.json").read_text())
-    assert ev["summary"]["episodes"] == 2 and ev["training"]["stage_a"] is False
+    assert ev["summary"]["episodes"] == 6 and ev["training"]["stage_a"] is False  # 2 on each of 3 seeds
+    assert ev["seeds"] == [0, 1, 7] and set(ev["per_seed"]) == {"0", "1", "7"}
     t = Trainer.resume(dest / "resume", tmp_path / "again")
     assert t.iteration == ev["training"]["iteration"]
     state = Trainer.resume(tiny_run / "state.pt", tmp_path / "direct").state_dict()
@@ -120,12 +121,12 @@ def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path)
 
 def test_publish_keeps_a_higher_ranked_policy_and_still_writes_the_latest(tiny_run, tmp_path):
     dest = tmp_path / "ckpt"
-    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "1"]) == 0
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "1", "--seeds", "3"]) == 0
     ev = json.loads((dest / "eval.json").read_text())
     ev["summary"]["survival"] = 2.0  # no policy can beat this one now
     (dest / "eval.json").write_text(json.dumps(ev))
     (dest / "policy.toml").write_text((dest / "policy.toml").read_text() + "# the published one\n")
-    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
+    assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2", "--seeds", "3"]) == 0
     assert (dest / "policy.toml").read_text().endswith("# the published one\n")  # kept
     assert json.loads((dest / "eval.json").read_text())["summary"]["survival"] == 2.0
     latest = json.loads((dest / "latest" / "eval.json").read_text())
@@ -159,6 +160,18 @@ def test_publish_scores_a_kept_iteration_with_that_iterations_step_count(tiny_ru
 def _summary(survival: float, height: float, vx: float = 0.3, yaw: float = 0.6) -> dict:
     return {"survival": survival, "living_time_s": {"mean": 20 * survival}, "height_error": {"mean": height},
             "vx_error": {"mean": vx}, "yaw_error": {"mean": yaw}}
+
+
+def test_publish_pools_the_seeds_episodes_into_one_summary():
+    def report(seed, alive):
+        eps = [{"survived": a, "living_time_s": 20.0 if a else 5.0, "vx_error": 0.2, "yaw_error": 0.4,
+                "height_error": 0.03} for a in alive]
+        return {"policy": "p.pt", "seed": seed, "summary": {"survival": sum(alive) / len(alive)}, "episodes": eps}
+
+    out = publish.pooled([report(0, [True] * 4), report(7, [True, False, False, False])])
+    assert out["summary"]["episodes"] == 8 and out["summary"]["survival"] == 5 / 8
+    assert out["summary"]["living_time_s"]["mean"] == (20 * 5 + 5 * 3) / 8
+    assert out["seeds"] == [0, 7] and out["per_seed"]["7"]["survival"] == 0.25 and "seed" not in out
 
 
 def test_publish_ranks_a_stage_a_pass_above_a_longer_survivor_that_misses_height():

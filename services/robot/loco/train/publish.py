@@ -3,8 +3,10 @@
     python -m homie_robot.loco.train.publish --run runs/g1 --dest services/robot/loco/checkpoints/homie_mj_g1
 
 Scores `policy_last.pt` (or, with `--iteration N`, the run's kept `policy_<N>.pt`) with
-eval-loco (the paper's protocol, random upper-body poses), and if it beats the published
-one copies the policy, its profile, the eval JSON and plot. The same four always go to
+eval-loco (the paper's protocol, random upper-body poses) on several seeds, 100 episodes
+each, pooled, and if it beats the published one copies the policy, its profile, the eval
+JSON and plot. Why several: one policy scored 96 %, 89 % and 92 % on seeds 0, 7 and 1, so
+one seed of 100 episodes cannot tell 92 % from the 95 % that stage A asks for. The same four always go to
 `latest/` too, so a run's newest policy can be tried even while the published one ranks
 higher. Ranking: stages passed first (stage A is what makes a policy the
 `--sim` default, so a policy meeting it beats one that survives longer without tracking
@@ -20,6 +22,7 @@ import json
 import shutil
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 from homie_robot.loco import eval_cli
 
@@ -42,6 +45,17 @@ def stages(summary: dict) -> dict[str, bool]:
     return {"stage_a": a, "stage_b": b}
 
 
+def pooled(reports: list[dict]) -> dict:
+    """One eval-loco report from several seeds' reports: all their episodes, one summary, each seed's kept."""
+    episodes = [e for r in reports for e in r["episodes"]]
+    out = {k: v for k, v in reports[0].items() if k != "seed"}
+    out["seeds"] = [r["seed"] for r in reports]
+    out["per_seed"] = {str(r["seed"]): r["summary"] for r in reports}
+    out["episodes"] = episodes
+    out["summary"] = eval_cli.summarize([SimpleNamespace(**e) for e in episodes])
+    return out
+
+
 def env_steps_at(run: Path, iteration: int, state: dict) -> int:
     """Env steps at the end of `iteration`: the state's own count, else its row in the run's metrics."""
     if iteration == int(state["iteration"]):
@@ -57,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m homie_robot.loco.train.publish", description=__doc__.split("\n")[0])
     ap.add_argument("--run", type=Path, required=True)
     ap.add_argument("--dest", type=Path, required=True)
-    ap.add_argument("--episodes", type=int, default=100)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=100, help="per seed (default 100)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 7], help="eval-loco seeds, pooled (default 0 1 7)")
     ap.add_argument("--iteration", type=int,
                     help="score the kept policy of this iteration instead of the newest (the resume state stays the newest)")
     a = ap.parse_args(argv)
@@ -79,11 +93,16 @@ def main(argv: list[str] | None = None) -> int:
     # export-time snapshot: copy first so the trainer can overwrite policy_last meanwhile
     for ext in (".pt", ".toml"):
         shutil.copyfile(a.run / f"{source}{ext}", staging / f"policy{ext}")
-    rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(a.seed),
-                        "--json", str(staging / "eval.json"), "--plot", str(staging / "eval.png"), "--squat-sweep"])
-    if rc != 0:
-        return rc
-    new = json.loads((staging / "eval.json").read_text())
+    reports = []
+    for i, seed in enumerate(a.seeds):
+        report = staging / f"eval_seed{seed}.json"
+        first = ["--plot", str(staging / "eval.png"), "--squat-sweep"] if i == 0 else []  # the sweep has no randomness
+        rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(seed),
+                            "--json", str(report), *first])
+        if rc != 0:
+            return rc
+        reports.append(json.loads(report.read_text()))
+    new = pooled(reports)
     new["training"] = {"iteration": iteration, "env_steps": env_steps,
                        **stages(new["summary"])}
     (staging / "eval.json").write_text(json.dumps(new, indent=2))
