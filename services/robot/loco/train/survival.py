@@ -5,8 +5,8 @@
 Why: eval-loco plays its 20 s episodes one at a time on the Menagerie G1 (about 3 s each
 here); the training env runs hundreds at once, in about a minute. Without randomization,
 pushes, observation noise or crouched starts, and with the curriculum held at one ratio,
-it separates what the arms' range costs from everything else. It found that our policies
-fell mostly because the curriculum had stalled below the ratio eval-loco scores (README).
+it separates what the arms' range costs from everything else. It showed that iteration
+3 800 fell mostly at ratio 1, above the 0.9 where its curriculum had stalled (README).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import TrainConfig, load_config
+from .rewards import DT
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "g1.toml"
 
@@ -68,7 +69,7 @@ def survival(policy: Path, cfg: TrainConfig, ratio: float, episodes: int, seed: 
             r = env.step(action)
             obs = r.obs
             for i in np.flatnonzero(r.done & ~r.timeout & ~ended):
-                out.falls.append(((step + 1) * 0.02, command[i].round(2).tolist()))
+                out.falls.append(((step + 1) * DT, command[i].round(2).tolist()))
             ended |= r.done
     finally:
         env.close()
