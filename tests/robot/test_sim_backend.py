@@ -47,3 +47,18 @@ def test_damping_lets_a_raised_arm_sink_slowly(sim, g1):
 def test_unknown_backend_is_a_clear_error(g1):
     with pytest.raises(ValueError, match="unknown robot backend 'real'.*sim"):
         make_backend("real", g1, BackendOptions())
+
+
+def test_a_target_past_the_joint_range_is_not_clipped_to_it(sim, g1):
+    """The G1's motors take any target: past the range the PD force keeps growing with the
+    error (to the torque limit), as in homie-train-loco and legged_gym. The Menagerie's
+    actuators would clip the target to the range: kp x 0.15 = 45 N m less here."""
+    knee = g1.joint_names.index("left_knee_joint")
+    target = g1.upper[knee] + 0.15
+    q = g1.default_pose.copy()
+    q[knee] = target
+    sim.set_targets(q, g1.kp, g1.kd)
+    r = run(sim, 1.0)
+    force = sim.data.actuator_force[sim.robot.act[knee]]
+    assert force == pytest.approx(g1.kp[knee] * (target - r.q[knee]) - g1.kd[knee] * r.dq[knee], abs=0.5)
+    assert force > g1.kp[knee] * (g1.upper[knee] - r.q[knee]) + 40.0

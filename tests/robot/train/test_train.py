@@ -46,6 +46,22 @@ def test_resume_reproduces_the_next_iteration(tmp_path):
     np.testing.assert_array_equal(a.env.phys, b.env.phys)
 
 
+def test_resume_redraws_only_the_randomization_terms_whose_range_changed(tmp_path):
+    a = Trainer(tiny(), tmp_path / "a")
+    a.save(tmp_path / "state.pt")
+    cfg = tiny()
+    cfg.randomization.hand_payload = (1.0, 1.5)
+    b = Trainer.resume(tmp_path / "state.pt", tmp_path / "b", cfg)
+    before, after = a.env.pool.params, b.env.pool.params
+    assert np.all((after["hand_payload"] >= 1.0) & (after["hand_payload"] <= 1.5))
+    for key in before:
+        if key != "hand_payload":
+            np.testing.assert_array_equal(before[key], after[key])
+    wrists = b.env.lay.hand_bodies
+    masses = np.array([m.body_mass[wrists] for m in b.env.pool.models])
+    assert np.all(masses > np.array([m.body_mass[wrists] for m in a.env.pool.models]) + 0.9)
+
+
 def test_same_seed_same_run_other_seed_other_run(tmp_path):
     a, b = Trainer(tiny(), tmp_path / "a"), Trainer(tiny(), tmp_path / "b")
     c = Trainer(tiny(seed=4), tmp_path / "c")

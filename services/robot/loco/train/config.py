@@ -24,6 +24,10 @@ class SimConfig:
     jacobian: str = "sparse"  # "sparse", "dense" or "auto"
     robot_profile: str = "g1"  # homie_common profile: joint names, limits, upper-body gains
     policy_profile: str = "homie_g1"  # observation layout, scales, leg gains, default pose
+    # Not in the paper (train/collisions.py): the Dex3-1 hands' mass at the wrists, and the
+    # self-collisions of the Menagerie G1 that eval-loco scores on. Off: the feet-only model.
+    dex3_hands: bool = False
+    self_collisions: bool = False
 
 
 @dataclass

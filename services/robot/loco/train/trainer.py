@@ -136,8 +136,12 @@ class Trainer:
         self._load_learner(s)
         self.ppo.lr = float(s["lr"])
         pool = self.env.pool
-        # a state saved before a randomization term existed keeps this run's fresh draws for it
-        pool.params = {**pool.params, **_torch_to_np(s["pool"])}
+        # A state saved before a randomization term existed, or with another range for it,
+        # keeps this run's fresh draws for that term: a range changed at a resume takes effect.
+        saved_ranges = from_dict(json.loads(s["config"])).randomization
+        saved = {k: v for k, v in _torch_to_np(s["pool"]).items()
+                 if not hasattr(saved_ranges, k) or getattr(saved_ranges, k) == getattr(self.cfg.randomization, k)}
+        pool.params = {**pool.params, **saved}
         pool.models = [pool._make(i) for i in range(len(pool.models))]
         self.env.load_state_dict(_torch_to_np(s["env"]))
         self.env.finished.clear()
