@@ -14,6 +14,7 @@ from homie_common.assets import AssetError
 from homie_common.scene import SCENES, get_scene
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
+from homie_robot.loco.shipped import resolve_policy
 from homie_robot.supervisor import SafetyConfig
 
 if TYPE_CHECKING:
@@ -42,13 +43,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--profile", default="g1", help="robot profile name or TOML path (default g1)")
     p.add_argument("--speed", type=float, default=1.0, help="sim: run X times faster than real time (default 1)")
-    p.add_argument("--policy", metavar="CKPT", help="π_loco checkpoint (.onnx, .pt): the robot walks")
+    p.add_argument(
+        "--policy", metavar="CKPT|none",
+        help="π_loco checkpoint (.onnx, .pt) the legs run; default in sim: the one homie ships (trained with "
+        "homie-train-loco), with --scene or on hardware: none; none: legs hold the default pose",
+    )
     p.add_argument("--policy-profile", metavar="NAME|TOML", help="policy layout (default: CKPT's .toml, else homie_g1)")
     p.add_argument(
         "--harness",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="sim: elastic band holding the pelvis up (default: on without --policy, off with it)",
+        help="sim: elastic band holding the pelvis up (default: on only with --policy none)",
     )
     s = p.add_argument_group("safety")
     s.add_argument("--watchdog-ms", type=float, default=100.0, help="no valid command this long: hold (default 100)")
@@ -150,6 +155,7 @@ def robot_ids(args: argparse.Namespace, backend: str) -> list[str]:
 
 
 def service_config(args: argparse.Namespace, robot: str, backend: str) -> RobotServiceConfig:
+    policy = resolve_policy(args.policy, backend, args.scene)
     return RobotServiceConfig(
         robot=robot,
         profile=args.profile,
@@ -163,9 +169,9 @@ def service_config(args: argparse.Namespace, robot: str, backend: str) -> RobotS
             lease_silence_s=args.lease_silence,
         ),
         upper_body_max_vel=args.max_vel,
-        harness=args.harness if args.harness is not None else args.policy is None,
+        harness=args.harness if args.harness is not None else policy is None,
         rt_priority=args.rt_priority,
-        policy=args.policy,
+        policy=policy,
         policy_profile=args.policy_profile,
     )
 

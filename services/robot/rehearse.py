@@ -5,7 +5,7 @@ apple from one hand to the other before two operators, two cockpits and a robot 
 are started. `rehearse` feeds each robot's script through the same target shaping the
 robot service applies (joint limits, then the slew limits) into one `SharedWorld` and
 steps it at the control rate, as fast as the CPU allows. Locomotion commands are
-ignored: the robots stand in the harness, as `homie-robot --sim` without `--policy` has them.
+ignored: the robots stand in the harness, as `homie-robot --sim --policy none` has them.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ LONG = "0 vx=0 left_arm=0,0,0,0,0,0,0 right_arm=0,0,0,0,0,0,0\n120\n"
 
 @pytest.fixture
 def live_robot(tmp_path, port):
-    proc = robot(port, tmp_path / "robot.log")
+    proc = robot(port, tmp_path / "robot.log", "--policy", "none")  # in the harness: damping must not drop it
     rec = StateRecorder(port)
     events: list[dict] = []
     lock = threading.Lock()

@@ -132,7 +132,7 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
     robot_port, my_port = free_port(), free_port()
     arm_idx = g1.arm_idx
     reach = np.concatenate([REACH_L, REACH_R])
-    rob = robot(robot_port, tmp_path / "robot.log")
+    rob = robot(robot_port, tmp_path / "robot.log", "--policy", "none")  # in the harness: still frames stay still
     states = StateRecorder(robot_port)
     session = listening_session(my_port)
     rx = None
