@@ -56,8 +56,8 @@ class RobotBinding:
         # The Menagerie's position actuators clip their target to the joint's range; the G1's
         # motors take any target (HOMIE's deploy sends default + 0.25 a as it is) and the joint
         # stop holds the limb while the PD pushes on, up to the torque limit. A walking policy
-        # that leans on that (trained so, in legged_gym and in homie-train-loco) fell 3-4x as
-        # often with the clip: 4 200 in eval-loco, 92 -> 97 % (seed 1), 89 -> 96 % (seed 7).
+        # that leans on that (trained so, in legged_gym and in homie-train-loco) fell about 3x
+        # as often with the clip: 4 200 in eval-loco, 92 -> 97 % (seed 1), 89 -> 96 % (seed 7).
         m.actuator_ctrllimited[self.act] = 0
         self.pelvis = m.body(prefix + profile.pelvis_body).id
         site = m.site(prefix + profile.imu_site).id

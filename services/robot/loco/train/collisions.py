@@ -1,12 +1,13 @@
 """The evaluation model's hands and self-collisions, carried into the feet-only training model.
 
 eval-loco scores policies on the Menagerie G1 with Dex3-1 hands, where every link collides
-with every other. The feet-only model has no hands (0.53 kg less at each wrist) and lets
-the arms pass through the torso and the thighs: in deep squats with random arm poses the
-policies fell on the Menagerie G1 with hands on thighs, hip links on the pelvis and knee on
-knee, contacts they had never felt. Both models share their body frames, so the Menagerie's
-collision meshes copy over as they are, each body pair as one explicit `<pair>`: the
-feet-only model's contact bits stay off, and MuJoCo tests only the listed pairs.
+with every other but its parent. The feet-only model has no hands (0.53 kg less at each
+wrist) and lets the arms pass through the torso and the thighs, so a policy trained on it
+never feels a hand on a thigh or a knee on a knee. (They were not what made iteration 4 200
+fall more in eval-loco than in training: that was the simulator's target clip, README.)
+Both models share their body frames, so the Menagerie's collision meshes copy over as they
+are, each body pair as explicit `<pair>`s: the feet-only model's contact bits stay off, and
+MuJoCo tests only the listed pairs.
 """
 
 from __future__ import annotations
