@@ -49,7 +49,7 @@ def step(g1, corners: np.ndarray, **fields) -> StepData:
         gravity=np.array([[0.0, 0.0, -1.0]]), height=np.array([0.74]), q=default[None].copy(), dq=z(j),
         dq_prev=z(j), q_default=default, q_lower=default - 1, q_upper=default + 1, knee_idx=np.array([3, 9]),
         knee_range=(np.full(2, -0.1), np.full(2, 2.9)), hip_idx=np.array([1, 2, 7, 8]), ankle_idx=np.array([5, 11]),
-        torque=z(j), torque_demand=z(j), effort=np.full(j, 50.0), q_target=default[None].copy(),
+        torque=z(j), torque_demand=z(j), effort=np.full(j, 50.0), leg_idx=lay.leg_idx, q_target=default[None].copy(),
         action_low=np.full(a, -4.0), action_high=np.full(a, 4.0), sole_corners=corners, base_lin_vel=z(3),
         action=z(a), action_prev=z(a), action_prev2=z(a), foot_pos=z(2, 3), foot_vel=z(2, 3),
         foot_force=np.tile([0.0, 0.0, 170.0], (1, 2, 1)), contact=np.ones((1, 2), bool),
@@ -95,6 +95,21 @@ def test_torque_limits_count_only_demand_beyond_the_motor(g1):
     beyond = replace(s, torque_demand=np.r_[np.full(j - 1, 40.0), -80.0][None])
     assert term(within, "torque_limits") == 0.0
     assert term(beyond, "torque_limits") == pytest.approx(30.0)
+
+
+def test_torque_limits_over_the_legs_only_ignore_the_arms_the_curriculum_drives(g1):
+    _, lay, names, _ = g1
+    s = step(g1, soles(g1))
+    j = s.q.shape[1]
+    arm, knee = names.index("right_wrist_yaw_joint"), names.index("left_knee_joint")
+    assert arm not in lay.leg_idx and knee in lay.leg_idx
+    legs_only = replace(CFG, torque_limits_legs_only=True)
+    for joint, paper, ours in ((arm, 30.0, 0.0), (knee, 30.0, 30.0)):
+        demand = np.full((1, j), 40.0)
+        demand[0, joint] = -80.0
+        data = replace(s, torque_demand=demand)
+        assert term(data, "torque_limits") == pytest.approx(paper)
+        assert float(terms(data, legs_only)["torque_limits"][0]) == pytest.approx(ours)
 
 
 def test_action_vanish_counts_only_actions_past_the_joint_range(g1):

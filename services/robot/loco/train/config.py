@@ -70,6 +70,11 @@ class RewardConfig:
     # Reward on the step an episode falls, added after that clip (so it can be negative); 0, as
     # in the paper's table. Not a time-out: those are bootstrapped, not ended.
     termination: float = 0.0
+    # Not in the paper: torque_limits over the legs only. Over all joints (the paper's sum) it is
+    # almost all the arms' (iteration 4 450 at ratio 1: 17 N m of over-demand per step on the
+    # arms, 0.04 on the legs; 74 on the arms with the self-collisions), which the curriculum
+    # drives and the policy cannot change: at -0.1 it was the largest term of the reward.
+    torque_limits_legs_only: bool = False
     sigma: float = 0.25
     scales: dict[str, float] = field(
         default_factory=lambda: {

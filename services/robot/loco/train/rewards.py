@@ -36,6 +36,7 @@ class StepData:
     torque: np.ndarray  # [N, J] what the motors give (clipped at their effort)
     torque_demand: np.ndarray  # [N, J] what the PD asked for
     effort: np.ndarray  # [J] motor torque limits
+    leg_idx: np.ndarray  # the policy's action joints, into J
     q_target: np.ndarray  # [N, J] PD targets
     action_low: np.ndarray  # [A] or [N, A] raw actions whose leg targets reach the joint range's ends
     action_high: np.ndarray
@@ -76,6 +77,7 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
     f_z = np.abs(s.foot_force[:, :, 2])
     speed2 = np.square(s.base_lin_vel).sum(axis=1) + 0.2 * np.square(s.ang_vel).sum(axis=1)
     left, right = s.sole_corners[:, 0, :, :2], s.sole_corners[:, 1, :, :2]
+    over_demand = np.maximum(np.abs(s.torque_demand) - s.effort, 0.0)
     out = {
         "track_vx": np.exp(-np.square(cmd[:, 0] - s.lin_vel[:, 0]) / sig),
         "track_vy": np.exp(-np.square(cmd[:, 1] - s.lin_vel[:, 1]) / sig),
@@ -104,7 +106,7 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
         "feet_ground_parallel": np.var(s.sole_corners[..., 2], axis=2).sum(axis=1),  # soles flat
         "feet_parallel": np.var(np.linalg.norm(left - right, axis=2), axis=1),  # soles side by side
         "joint_power": (np.abs(s.torque) * np.abs(s.dq)).sum(axis=1) / np.maximum(speed2, cfg.power_speed_floor),
-        "torque_limits": np.maximum(np.abs(s.torque_demand) - s.effort, 0.0).sum(axis=1),
+        "torque_limits": over_demand[:, s.leg_idx].sum(axis=1) if cfg.torque_limits_legs_only else over_demand.sum(axis=1),
         "joint_tracking": np.square(s.q - s.q_target).sum(axis=1),
         "feet_contact_force": np.maximum(f_z - cfg.max_contact_force, 0.0).sum(axis=1),
         "contact_momentum": np.abs(s.foot_vel[:, :, 2] * f_z).sum(axis=1),
