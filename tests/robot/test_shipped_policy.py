@@ -62,8 +62,8 @@ def test_it_stands_then_squats_to_0_44_and_rises_without_the_harness(rig):
 
 
 def test_it_walks_forward_when_asked_for_0_8(rig):
-    # Iteration 4 950 walks 0.37 m/s at a 0.8 command and 0.62 at 1.2; below about 0.5 it
-    # stands (README: slow walking is missing). HOMIE's checkpoint walks 0.77 at 0.8.
+    # Iteration 4 950 walks 0.37 m/s at a 0.8 command, 0.62 at 1.2, 0.13 at 0.5 and not at
+    # all at 0.4 (README: slow walking is missing). HOMIE's checkpoint walks 0.77 at 0.8.
     r = run_episode(*rig, lambda t: np.array([0.8, 0, 0, 0.74]), None, 8.0, keep_trace=True)
     vx = np.array(r.trace["vx"])[150:]  # after 3 s
     assert r.survived and vx.mean() >= 0.2, vx.mean()
