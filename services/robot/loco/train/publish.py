@@ -5,8 +5,9 @@
 Scores `policy_last.pt` (or, with `--iteration N`, the run's kept `policy_<N>.pt`) with
 eval-loco (the paper's protocol, random upper-body poses) on several seeds, 100 episodes
 each, pooled, and if it beats the published one copies the policy, its profile, the eval
-JSON and plot. Why several: one policy scored 96 %, 89 % and 92 % on seeds 0, 7 and 1, so
-one seed of 100 episodes cannot tell 92 % from the 95 % that stage A asks for. The same
+JSON and plot. Why several: one policy scored 96 %, 89 % and 92 % on seeds 0, 7 and 1 (with
+the simulator's target clip, since removed), so one seed of 100 episodes cannot tell 92 %
+from the 95 % that stage A asks for. The same
 four always go to `latest/` too, so a run's newest policy can be tried even while the
 published one ranks higher. Ranking: stages passed first (stage A is what makes a policy the
 `--sim` default, so a policy meeting it beats one that survives longer without tracking
