@@ -1,6 +1,6 @@
 """Cockpit-to-robot command latency on loopback, with the real processes.
 
-    python bench/bench_command_latency.py [--seconds 20] [--rates 250 1000] \
+    python bench/bench_command_latency.py [--duration 20] [--rates 250 1000] \
         [--json bench/results/command_latency.json] [--plot bench/results/command_latency.png]
 
 Starts `homie-robot --sim` and, per rate, `homie-cockpit --input script` sending at that
@@ -81,7 +81,7 @@ def run_rate(port: int, states: States, rate: float, seconds: float, workdir: Pa
     before = states.last().counters["accepted"]
     subprocess.run(
         [str(BIN / "homie-cockpit"), "--connect", f"tcp/127.0.0.1:{port}", "--input", "script", str(script),
-         "--rate", str(rate), "--stats-json", str(stats_file)],
+         "--rate", str(rate), "--json", str(stats_file)],
         check=True, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
     time.sleep(1.2)  # let the last per-second window and the final counters arrive
@@ -135,7 +135,7 @@ def plot(results: list[dict], path: Path, machine: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--rates", type=float, nargs="+", default=[250.0, 1000.0])
     ap.add_argument("--json", type=Path)
     ap.add_argument("--plot", type=Path)
@@ -156,8 +156,8 @@ def main() -> None:
             raise SystemExit("robot published no state within 30 s")
         with tempfile.TemporaryDirectory() as d:
             for rate in a.rates:
-                print(f"running {rate:g} Hz for {a.seconds:g} s ...", flush=True)
-                results.append(run_rate(port, states, rate, a.seconds, Path(d)))
+                print(f"running {rate:g} Hz for {a.duration:g} s ...", flush=True)
+                results.append(run_rate(port, states, rate, a.duration, Path(d)))
     finally:
         states.session.close()
         robot.terminate()
@@ -178,7 +178,7 @@ def main() -> None:
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
-        a.json.write_text(json.dumps({"machine": info, "seconds": a.seconds, "results": clean}, indent=2))
+        a.json.write_text(json.dumps({"machine": info, "seconds": a.duration, "results": clean}, indent=2))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Packets per second arriving at the robot with every cockpit device emulated.
 
-    python bench/bench_devices.py [--seconds 10] [--rates 300 500] [--json bench/results/devices.json]
+    python bench/bench_devices.py [--duration 10] [--rates 300 500] [--json bench/results/devices.json]
 
 Real processes, as an operator runs them: `homie-cockpit emulate` (14 XL330s with the
 wire-time model at 1 Mbps and a 1 ms latency timer, two gloves at 300 Hz, the pedal box at
@@ -169,7 +169,7 @@ def run_one(rate: float, seconds: float, workdir: Path, wire_ms: float) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--rates", type=float, nargs="+", default=[300.0, 500.0], help="cockpit send rates to try")
     ap.add_argument("--exo-wire-ms", type=float, default=1.0, help="latency timer of the emulated U2D2 (wire model on)")
     ap.add_argument("--json", type=Path, default=Path(__file__).parent / "results" / "devices.json")
@@ -183,7 +183,7 @@ def main() -> int:
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-devices-") as tmp:
         for rate in a.rates:
-            r = run_one(rate, a.seconds, Path(tmp), a.exo_wire_ms)
+            r = run_one(rate, a.duration, Path(tmp), a.exo_wire_ms)
             rows.append(r)
             ok = "" if r["arms_valid_hz"] >= TARGET_ARMS_HZ and r["hands_valid_hz"] >= TARGET_HANDS_HZ else "  (below target)"
             print(f"{rate:>8.0f} {r['accepted_hz']:>10.1f} {r['arms_valid_hz']:>12.1f} {r['new_arm_values_hz']:>10.1f} "
@@ -194,7 +194,7 @@ def main() -> int:
                     for k, v in r["device_rates_in_cockpit"].items()))
     print(f"targets: arms valid >= {TARGET_ARMS_HZ:g}/s, hands valid >= {TARGET_HANDS_HZ:g}/s (HOMIE paper)")
     a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(json.dumps({"machine": info, "seconds": a.seconds, "exo_wire_ms": a.exo_wire_ms,
+    a.json.write_text(json.dumps({"machine": info, "seconds": a.duration, "exo_wire_ms": a.exo_wire_ms,
                                   "targets": {"arms_valid_hz": TARGET_ARMS_HZ, "hands_valid_hz": TARGET_HANDS_HZ},
                                   "runs": rows}, indent=2) + "\n")
     print(f"wrote {a.json}")

@@ -1,6 +1,6 @@
 """Exoskeleton read rate: full 14-joint reads per second through `ExoArms`, per baud and method.
 
-    python bench/bench_exo.py [--seconds 3] [--json bench/results/exo.json]
+    python bench/bench_exo.py [--duration 3] [--json bench/results/exo.json]
 
 The servo chain is the pty emulator in its own process with the wire-time model on
 (bytes·10/baud, Return Delay Time 0, a 1 ms USB latency timer), so the figures are what
@@ -77,7 +77,7 @@ def loop_cpu(stock: bool, seconds: float) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=3.0, help="measuring time per row (default 3)")
+    ap.add_argument("--duration", type=float, default=3.0, help="measuring time per row (default 3)")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     info = machine_info()
@@ -95,7 +95,7 @@ def main() -> None:
     plan += [(1_000_000, "sync", 16.0), (1_000_000, "fast", None), (4_000_000, "fast", None)]
     print(f"{'baud':>9} {'method':>6} {'latency timer':>14} {'reads/s':>8} {'failed':>6} {'CPU':>5}")
     for baud, method, lt in plan:
-        r = exo_rate(baud, method, lt, a.seconds)
+        r = exo_rate(baud, method, lt, a.duration)
         rows.append(r)
         lt_s = f"{lt:g} ms" if lt is not None else "no wire model"
         flag = ""
@@ -103,10 +103,10 @@ def main() -> None:
             flag = "  (target >= 300: " + ("met)" if r["hz"] >= TARGET_HZ_1M else "MISSED)")
         print(f"{baud:>9} {r['method']:>6} {lt_s:>14} {r['hz']:>8.0f} {r['failures']:>6} {r['cpu_core_fraction']:>5.0%}{flag}")
     print("bare Fast Sync Read loop, 1 Mbps, 1 ms latency timer:")
-    loops = [loop_cpu(stock, min(a.seconds, 2.0)) for stock in (True, False)]
+    loops = [loop_cpu(stock, min(a.duration, 2.0)) for stock in (True, False)]
     for r in loops:
         print(f"  {r['port']:>18}: {r['hz']:.0f} reads/s, {r['cpu_core_fraction']:.0%} of a core")
-    result = {"machine": info, "sdk": sdk, "seconds": a.seconds, "exo": rows, "loop_cpu": loops, "target_hz_1mbps": TARGET_HZ_1M}
+    result = {"machine": info, "sdk": sdk, "seconds": a.duration, "exo": rows, "loop_cpu": loops, "target_hz_1mbps": TARGET_HZ_1M}
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(result, indent=2) + "\n")

@@ -5,7 +5,7 @@
 1. Observation building + inference per tick (LocoRunner.step on live MuJoCo readings),
    p50 / p99 / max, in µs (target p99 <= 1 ms).
 2. The full control tick (policy + targets + 10 physics steps) run by a RateLoop at
-   50 Hz for `--seconds`: how late each tick starts against its schedule (p50 / p99 /
+   50 Hz for `--duration`: how late each tick starts against its schedule (p50 / p99 /
    max) and the overruns counted.
 """
 
@@ -33,7 +33,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--policy", required=True)
     ap.add_argument("--ticks", type=int, default=3000)
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     g1 = load_profile("g1")
@@ -61,7 +61,7 @@ def main() -> None:
     r = backend.read()
     loop = RateLoop(50.0)
     late_us = []
-    end = time.monotonic() + a.seconds
+    end = time.monotonic() + a.duration
     while time.monotonic() < end and loop.wait():
         late_us.append(loop.late_ns / 1e3)
         r = tick(r)

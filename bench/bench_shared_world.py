@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe, machine_info  # noqa: E402
 
 from homie_common.profiles import load_profile  # noqa: E402
-from homie_common.scene import HANDOVER  # noqa: E402
+from homie_sim.scene import HANDOVER  # noqa: E402
 from homie_robot.backends.mujoco_sim import MujocoBackend  # noqa: E402
 from homie_robot.backends.shared_world import SharedWorld  # noqa: E402
 

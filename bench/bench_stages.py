@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from machine import describe, machine_info  # noqa: E402
 
-from homie_cockpit.stages import CommandStages  # noqa: E402
+from homie_drive.stages import CommandStages  # noqa: E402
 from homie_common.state import CommandEcho, RobotState  # noqa: E402
 
 MS = 1_000_000

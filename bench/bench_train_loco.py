@@ -24,11 +24,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from homie_robot.loco.train.config import load_config
-from homie_robot.loco.train.trainer import Trainer
+from homie_train_loco.config import load_config
+from homie_train_loco.trainer import Trainer
 from machine import describe, machine_info
 
-CONFIG = Path(str(resources.files("homie_robot.loco.train").joinpath("configs/g1.toml")))
+CONFIG = Path(str(resources.files("homie_train_loco").joinpath("configs/g1.toml")))
 SETTINGS = [
     # label, epochs, minibatches, symmetry, torch threads
     ("paper 5x4, mirrored", 5, 4, True, 2),

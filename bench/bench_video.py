@@ -1,6 +1,6 @@
 """FPV video on loopback, with the real processes: delivered rate, glass-to-glass latency, cost.
 
-    python bench/bench_video.py [--seconds 10] [--sim-seconds 8] [--render-frames 40] \
+    python bench/bench_video.py [--duration 10] [--sim-seconds 8] [--render-frames 40] \
         [--json bench/results/video.json] [--plot bench/results/video.png]
 
 1. `homie-video --source pattern --size 640x480 --fps 30` publishes to this script's
@@ -35,7 +35,7 @@ from machine import describe, machine_info  # noqa: E402
 
 from homie_common.session import ZenohOptions, open_session  # noqa: E402
 from homie_common.video import ReceivedFrame, VideoReceiver  # noqa: E402
-from homie_video.sources.pattern import decode_pattern_stamp  # noqa: E402
+from homie_common.stamp import decode_pattern_stamp  # noqa: E402
 
 BIN = Path(sys.executable).parent
 SIZE = (640, 480)
@@ -95,7 +95,7 @@ def bench_pattern(seconds: float, quality: int, workdir: Path) -> dict:
     stats_file = workdir / "pattern.json"
     proc = start(
         [str(BIN / "homie-video"), "--source", "pattern", "--size", f"{SIZE[0]}x{SIZE[1]}", "--fps", f"{FPS:g}",
-         "--quality", str(quality), "--connect", f"tcp/127.0.0.1:{port}", "--stats-json", str(stats_file)],
+         "--quality", str(quality), "--connect", f"tcp/127.0.0.1:{port}", "--json", str(stats_file)],
         workdir / "pattern.log",
     )
     try:
@@ -138,7 +138,7 @@ def bench_pattern(seconds: float, quality: int, workdir: Path) -> dict:
 def bench_render(n: int) -> dict:
     """SimRenderer alone at 640x480, the arms sweeping so every frame differs."""
     from homie_common.profiles import load_profile
-    from homie_video.sources.sim import SimRenderer, build_model
+    from homie_sim.render import SimRenderer, build_model
 
     profile = load_profile("g1")
     model = build_model(profile, *SIZE)
@@ -170,7 +170,7 @@ def bench_sim_pipeline(seconds: float, workdir: Path) -> dict:
     video = start(
         [str(BIN / "homie-video"), "--source", "sim", "--size", f"{SIZE[0]}x{SIZE[1]}", "--fps", f"{FPS:g}",
          "--connect", f"tcp/127.0.0.1:{robot_port}", "--connect", f"tcp/127.0.0.1:{port}",
-         "--stats-json", str(stats_file)],
+         "--json", str(stats_file)],
         workdir / "sim.log",
     )
     try:
@@ -234,7 +234,7 @@ def plot(res: dict, path: Path, machine: str) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="pattern measuring window (default 10)")
+    ap.add_argument("--duration", type=float, default=10.0, help="pattern measuring window (default 10)")
     ap.add_argument("--quality", type=int, default=80)
     ap.add_argument("--render-frames", type=int, default=40, help="sim frames rendered in process (0: skip)")
     ap.add_argument("--sim-seconds", type=float, default=8.0, help="sim pipeline window (0: skip)")
@@ -243,8 +243,8 @@ def main() -> None:
     a = ap.parse_args()
     res: dict = {}
     with tempfile.TemporaryDirectory() as d:
-        print(f"pattern source, {SIZE[0]}x{SIZE[1]} at {FPS:g} fps, {a.seconds:g} s ...", flush=True)
-        res["pattern"] = bench_pattern(a.seconds, a.quality, Path(d))
+        print(f"pattern source, {SIZE[0]}x{SIZE[1]} at {FPS:g} fps, {a.duration:g} s ...", flush=True)
+        res["pattern"] = bench_pattern(a.duration, a.quality, Path(d))
         if a.render_frames > 0:
             print(f"sim camera, {a.render_frames} frames rendered in process ...", flush=True)
             res["render"] = bench_render(a.render_frames)

@@ -1,6 +1,6 @@
 """The benchmark suite: the standard scenarios on loopback and through the link emulator.
 
-    python bench/run_suite.py [--seconds 20] [--out bench/results/suite]
+    python bench/run_suite.py [--duration 20] [--out bench/results/suite]
 
 Scenarios (commands at 1 kHz from a scripted cockpit to `homie-robot --sim`):
 - loopback: one machine, default configuration;
@@ -56,7 +56,7 @@ def run_commands(seconds: float, work: Path, spawn, robot_endpoint: str, robot_c
     watchers = [spawn(side, argv) for side, argv in extra_cockpit_side]  # they end by themselves
     stats = work / "stats.json"
     cockpit = spawn("cockpit", [str(BIN / "homie-cockpit"), *zc, "--input", "script", str(script(seconds, work / "s.txt")),
-                                "--rate", "1000", "--lease-wait", "30", "--stats-json", str(stats), *cockpit_args])
+                                "--rate", "1000", "--lease-wait", "30", "--json", str(stats), *cockpit_args])
     try:
         cockpit.wait(timeout=seconds + 60)
         time.sleep(1.5)  # the last state messages, with the last latency samples
@@ -151,7 +151,8 @@ def emulated(profile: str, seconds: float, work: Path, video: bool, copies: int 
 
 
 def table(results: dict, info: dict) -> str:
-    rows = ["| scenario | commands sent | delivered | p50 | p99 | p99.9 | max | watchdog trips | FPV fps | FPV glass to decoded p50 / p95 |",
+    rows = ["| scenario | commands sent | delivered | p50 | p99 | p99.9 | max | watchdog trips | FPV fps "
+            "| FPV glass to decoded p50 / p95 |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         if "skipped" in r:
@@ -187,25 +188,25 @@ def plot(results: dict, path: Path) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--out", type=Path, default=HERE / "results" / "suite")
     ap.add_argument("--only", nargs="*", help="scenario names to run")
     ap.add_argument("--logs", type=Path, help="keep each scenario's process logs in LOGS/<scenario>/")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     scenarios = {
-        "loopback": lambda w: run_commands(a.seconds, w, local_spawn(w), f"tcp/127.0.0.1:{PORT + 100}", None, None),
-        "loopback + video": lambda w: loopback_video(a.seconds, w),
-        "wifi-good": lambda w: emulated("wifi-good", a.seconds, w, video=False),
-        "wifi-good + video": lambda w: emulated("wifi-good", a.seconds, w, video=True),
-        "wifi-bad + video": lambda w: emulated("wifi-bad", a.seconds, w, video=True),
-        "wifi-bad + video, 2 copies": lambda w: emulated("wifi-bad", a.seconds, w, video=True, copies=2),
+        "loopback": lambda w: run_commands(a.duration, w, local_spawn(w), f"tcp/127.0.0.1:{PORT + 100}", None, None),
+        "loopback + video": lambda w: loopback_video(a.duration, w),
+        "wifi-good": lambda w: emulated("wifi-good", a.duration, w, video=False),
+        "wifi-good + video": lambda w: emulated("wifi-good", a.duration, w, video=True),
+        "wifi-bad + video": lambda w: emulated("wifi-bad", a.duration, w, video=True),
+        "wifi-bad + video, 2 copies": lambda w: emulated("wifi-bad", a.duration, w, video=True, copies=2),
     }
     results = {}
     for name, run in scenarios.items():
         if a.only and name not in a.only:
             continue
-        print(f"running {name} for {a.seconds:g} s ...", flush=True)
+        print(f"running {name} for {a.duration:g} s ...", flush=True)
         if a.logs:
             work = a.logs / name.replace(" ", "").replace("+", "_")
             shutil.rmtree(work, ignore_errors=True)
@@ -219,7 +220,7 @@ def main() -> None:
     print(md)
     (a.out / "suite.md").write_text(md)
     (a.out / "suite.json").write_text(json.dumps(
-        {"machine": info, "seconds": a.seconds,
+        {"machine": info, "seconds": a.duration,
          "results": {k: {x: y for x, y in v.items() if not x.startswith("_")} for k, v in results.items()}}, indent=2))
     plot(results, a.out / "suite.png")
 

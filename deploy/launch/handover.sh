@@ -3,7 +3,7 @@
 # an apple on a pedestal at g1a's right hand), one robot service each in one process,
 # each driven by its own scripted cockpit. Default scripts: g1a picks the apple off the
 # pedestal and lets it go over g1b's open left hand, which closes around it and lifts it
-# (examples/scripts/handover_a.txt and handover_b.txt; examples/scripts/meet.txt for both
+# (src/homie_drive/scripts/handover_a.txt and handover_b.txt; src/homie_drive/scripts/meet.txt for both
 # just reaches to the middle).
 # For two live operators, run instead (one terminal each):
 #   homie-robot --sim --scene handover
@@ -14,8 +14,8 @@
 # Usage: deploy/launch/handover.sh [SCRIPT_A] [SCRIPT_B]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-script_a="${1:-$here/examples/scripts/handover_a.txt}"
-script_b="${2:-$here/examples/scripts/handover_b.txt}"
+script_a="${1:-$here/src/homie_drive/scripts/handover_a.txt}"
+script_b="${2:-$here/src/homie_drive/scripts/handover_b.txt}"
 endpoint="${HOMIE_ENDPOINT:-tcp/127.0.0.1:7447}"
 
 homie-robot --sim --scene handover --listen "$endpoint" &

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # One simulated G1 driven by a scripted cockpit, no hardware: starts homie-robot --sim,
-# runs homie-cockpit with a script (default: examples/scripts/wave.txt), stops the robot.
+# runs homie-cockpit with a script (default: src/homie_drive/scripts/wave.txt), stops the robot.
 # Usage: deploy/launch/sim-demo.sh [SCRIPT] [extra homie-cockpit args...]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-script="${1:-$here/examples/scripts/wave.txt}"
+script="${1:-$here/src/homie_drive/scripts/wave.txt}"
 shift || true
 endpoint="${HOMIE_ENDPOINT:-tcp/127.0.0.1:7447}"
 

@@ -7,8 +7,8 @@
 # Usage: deploy/launch/two-robots.sh [SCRIPT_A] [SCRIPT_B]
 set -euo pipefail
 here="$(cd "$(dirname "$0")/../.." && pwd)"
-script_a="${1:-$here/examples/scripts/wave.txt}"
-script_b="${2:-$here/examples/scripts/wave.txt}"
+script_a="${1:-$here/src/homie_drive/scripts/wave.txt}"
+script_b="${2:-$here/src/homie_drive/scripts/wave.txt}"
 a="${HOMIE_ENDPOINT_A:-tcp/127.0.0.1:7447}"
 b="${HOMIE_ENDPOINT_B:-tcp/127.0.0.1:7448}"
 

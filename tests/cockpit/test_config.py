@@ -2,7 +2,7 @@
 
 import pytest
 
-from homie_cockpit.config import CockpitConfig
+from homie_drive.config import DriveConfig
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -14,9 +14,9 @@ from homie_cockpit.config import CockpitConfig
 ])
 def test_out_of_range_values_name_their_flag(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        CockpitConfig(**kwargs)
+        DriveConfig(**kwargs)
 
 
 def test_defaults_are_valid():
-    cfg = CockpitConfig()
+    cfg = DriveConfig()
     assert cfg.copies == 1 and 1 <= cfg.source_id <= 0xFFFF

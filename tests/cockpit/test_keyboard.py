@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from homie_cockpit.inputs import InputError
+from homie_drive.frame import InputError
 from homie_cockpit.inputs.keyboard import KeyboardInput
 
 

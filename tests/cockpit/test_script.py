@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from homie_cockpit.inputs import InputError, make_input
-from homie_cockpit.inputs.script import ScriptError, ScriptInput, parse_script
+from homie_drive.script import ScriptError, ScriptInput, parse_script
 
 SCRIPT = """\
 # a comment line
@@ -77,5 +77,5 @@ def test_unreadable_file_names_the_file(g1, tmp_path):
 def test_shipped_example_parses(g1):
     from pathlib import Path
 
-    s = ScriptInput.load(Path(__file__).parents[2] / "examples/scripts/wave.txt", g1)
+    s = ScriptInput.load(Path(__file__).parents[2] / "src/homie_drive/scripts/wave.txt", g1)
     assert s.duration > 5 and s.read(2.0).arms is not None and s.read(2.0).hands is not None

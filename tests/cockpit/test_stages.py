@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from homie_cockpit.stages import CommandStages
+from homie_drive.stages import CommandStages
 from homie_cockpit.web.shown import ShownLog
 from homie_common.state import CommandEcho, RobotState
 

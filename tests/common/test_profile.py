@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from homie_common.assets import model_path
+from homie_sim.assets import model_path
 
 
 def test_limits_match_menagerie_model(g1):

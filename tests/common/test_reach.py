@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from homie_common.reach import ARM_JOINTS, DEX3_GRIP, hand_frame, solve_arm
-from homie_common.scene import HANDOVER, build_spec
+from homie_sim.reach import ARM_JOINTS, DEX3_GRIP, hand_frame, solve_arm
+from homie_sim.scene import HANDOVER, build_spec
 
 
 @pytest.fixture(scope="module")

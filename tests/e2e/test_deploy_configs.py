@@ -42,7 +42,7 @@ def test_pair_carries_commands_and_state(pair, tmp_path, port):
         stats = tmp_path / "stats.json"
         copies = 2 if pair == "udp-commands" else 1
         c = Proc([console_script("homie-cockpit"), "--zenoh-config", str(cockpit_cfg), "--input", "script", str(script),
-                  "--stats-json", str(stats), "--copies", str(copies)], tmp_path / "cockpit.log")
+                  "--json", str(stats), "--copies", str(copies)], tmp_path / "cockpit.log")
         assert c.wait(timeout=30) == 0, c.output()
         report = json.loads(stats.read_text())
         sent = report["sent"]

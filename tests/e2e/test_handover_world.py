@@ -14,7 +14,7 @@ import pytest
 import zenoh
 
 from homie_common.keys import RobotKeys
-from homie_common.scene import HANDOVER, build_spec, get_scene
+from homie_sim.scene import HANDOVER, build_spec, get_scene
 from homie_common.session import ZenohOptions, open_session
 from homie_common.state import unpack_sim_state
 from homie_robot.backends.shared_world import SharedWorld
@@ -27,7 +27,7 @@ ZERO = "0,0,0,0,0,0,0"
 POSES = {"g1a": ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.9,-0.1,-0.2,0.6,-0.3,0.2,0.2"),
          "g1b": ("-0.2,0.8,-0.3,1.3,-0.4,-0.3,0.3", "0.3,-0.5,0.4,0.6,0.5,-0.2,-0.3")}
 SOURCES = {"g1a": 101, "g1b": 202}
-SCRIPTS = Path(__file__).resolve().parents[2] / "examples" / "scripts"
+SCRIPTS = Path(__file__).resolve().parents[2] / "src" / "homie_drive" / "scripts"
 
 
 class SimStates:

@@ -51,7 +51,7 @@ def test_script_drives_arms_and_hands_then_robot_holds(live_robot, tmp_path, por
     script = tmp_path / "poses.txt"
     script.write_text(SCRIPT)
     stats_file = tmp_path / "stats.json"
-    cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--stats-json", str(stats_file))
+    cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--json", str(stats_file))
     assert cp.wait(timeout=40) == 0, cp.output()
     stats = json.loads(stats_file.read_text())
     assert stats["ended_by"] == "input" and stats["sent"] > 0.9 * 250 * 8

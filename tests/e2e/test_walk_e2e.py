@@ -25,7 +25,7 @@ def test_cockpit_vx_makes_the_robot_walk(tmp_path, port):
         script = tmp_path / "walk.txt"
         script.write_text("0 vx=0 height=0.74\n2 vx=0\n2.5 vx=0.5\n10 vx=0.5\n10.5 vx=0\n12\n")
         stats = tmp_path / "stats.json"
-        c = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--stats-json", str(stats))
+        c = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--json", str(stats))
         assert c.wait(timeout=40) == 0, c.output()
         t0 = json.loads(stats.read_text())["first_send_ns"]
         states = rec.snapshot()

@@ -67,7 +67,7 @@ def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path,
         assert np.abs(arms(start, rec)).max() < 0.1  # back at rest before π_auto starts
         stats = tmp_path / "policy.json"
         pol = Proc([console_script("homie-policy"), "--checkpoint", str(ckpt), "--connect", f"tcp/127.0.0.1:{port}",
-                    "--duration", "7", "--stats-json", str(stats)], tmp_path / "policy.log")
+                    "--duration", "7", "--json", str(stats)], tmp_path / "policy.log")
         driven = rec.wait_for(lambda s: s.lease_auto and s.mode == "auto", timeout=30)
         assert driven is not None, pol.output()
         assert pol.wait(timeout=40) == 0, pol.output()

@@ -79,7 +79,7 @@ def stack(tmp_path, port):
 
 def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_saved(stack, tmp_path):
     (port, states), out = stack, tmp_path / "dataset"
-    rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--stats-json", str(tmp_path / "r.json"))
+    rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--json", str(tmp_path / "r.json"))
     time.sleep(1.0)
     drive(port, tmp_path, states, "a")
     assert wait_saved(out, 1), rec.output()

@@ -9,12 +9,13 @@ from pathlib import Path
 import mujoco
 import pytest
 
-from homie_cockpit.inputs.script import ScriptInput, parse_script
-from homie_common.scene import HANDOVER, ContactConfig, SceneConfig, build_spec
+from homie_drive.script import ScriptInput, parse_script
+from homie_sim.scene import HANDOVER, ContactConfig, SceneConfig, build_spec
 from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.rehearse import held_by, rehearse
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "examples" / "scripts"
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPTS = ROOT / "src" / "homie_drive" / "scripts"
 
 
 @pytest.fixture()
@@ -82,8 +83,8 @@ def test_bad_contact_settings_are_refused(g1, contact, message):
 
 
 def test_the_generator_writes_scripts_that_hand_over(tmp_path):
-    """examples/scripts/make_handover.py solves the poses, writes both scripts and rehearses them."""
-    run = subprocess.run([sys.executable, str(SCRIPTS / "make_handover.py"), "--out", str(tmp_path)],
+    """examples/make_handover.py solves the poses, writes both scripts and rehearses them."""
+    run = subprocess.run([sys.executable, str(ROOT / "examples" / "make_handover.py"), "--out", str(tmp_path)],
                          check=False, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.count("handed over") == 3 and "NOT" not in run.stdout

@@ -9,12 +9,12 @@ import pytest
 
 from homie_robot.cli import main
 
-MEET = str(Path(__file__).resolve().parents[2] / "examples" / "scripts" / "meet.txt")
+MEET = str(Path(__file__).resolve().parents[2] / "src" / "homie_drive" / "scripts" / "meet.txt")
 
 
 def test_the_report_follows_the_apple_into_g1as_hand(capsys):
     script = str(Path(MEET).with_name("handover_a.txt"))
-    assert main(["rehearse", "--scene", "handover", "--script", f"g1a={script}", "--seconds", "7", "--every", "1"]) == 0
+    assert main(["rehearse", "--scene", "handover", "--script", f"g1a={script}", "--duration", "7", "--every", "1"]) == 0
     out = capsys.readouterr().out
     lines = out.splitlines()
     assert lines[0] == f"scene handover, 7 s of physics; g1a: {script}; g1b: at rest"
@@ -34,7 +34,7 @@ def test_the_report_follows_the_apple_into_g1as_hand(capsys):
     ([], "at least one --script"),
     (["--script", f"g1a={MEET}", "--start", "g1a=soon"], "not a number of seconds"),
     (["--script", f"g1a={MEET}", "--script", f"g1a={MEET}"], "twice"),
-    (["--script", f"g1a={MEET}", "--seconds", "0"], "positive"),
+    (["--script", f"g1a={MEET}", "--duration", "0"], "positive"),
 ])
 def test_bad_arguments_are_clear_errors(args, message, capsys):
     assert main(["rehearse", "--scene", "handover", *args]) == 2
@@ -45,7 +45,7 @@ def test_frames_show_each_robots_head_camera_over_time(tmp_path, capsys):
     import cv2
 
     out = tmp_path / "frames.png"
-    assert main(["rehearse", "--scene", "handover", "--script", f"g1a={MEET}", "--seconds", "2", "--every", "1",
+    assert main(["rehearse", "--scene", "handover", "--script", f"g1a={MEET}", "--duration", "2", "--every", "1",
                  "--frames", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     grid = cv2.imread(str(out))

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from homie_common.scene import HANDOVER, build_spec, get_scene
+from homie_sim.scene import HANDOVER, build_spec, get_scene
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.backends.shared_world import SharedWorld, WorldClosed
 

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from homie_video.sources import SourceError
-from homie_video.sources.pattern import PatternSource, decode_pattern_stamp, draw_pattern_stamp
+from homie_common.stamp import decode_pattern_stamp, draw_pattern_stamp
+from homie_video.sources.pattern import PatternSource
 from tests.video.helpers import jpeg
 
 

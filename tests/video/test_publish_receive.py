@@ -13,7 +13,8 @@ from homie_common.keys import RobotKeys
 from homie_common.session import ZenohOptions, open_session
 from homie_video.publisher import FramePublisher
 from homie_common.video import VideoReceiver
-from homie_video.sources.pattern import PatternSource, decode_pattern_stamp
+from homie_common.stamp import decode_pattern_stamp
+from homie_video.sources.pattern import PatternSource
 from homie_common.frames import FrameMeta
 from tests.video.helpers import jpeg, listening_session, video, wait_until
 
@@ -99,7 +100,7 @@ def test_homie_video_pattern_process_delivers_stamped_frames(tmp_path, port):
     session = listening_session(port)
     frames = []
     rx = VideoReceiver(session, "g1a", "head", on_frame=frames.append)
-    proc = video(tmp_path / "video.log", "--source", "pattern", "--fps", "30", "--stats-json", str(tmp_path / "s.json"),
+    proc = video(tmp_path / "video.log", "--source", "pattern", "--fps", "30", "--json", str(tmp_path / "s.json"),
                  connect=[port])
     try:
         assert rx.wait_frame(20.0) is not None, proc.output()
@@ -128,7 +129,7 @@ def test_homie_video_pattern_process_delivers_stamped_frames(tmp_path, port):
 def test_nobody_watching_means_nothing_is_rendered_or_encoded(tmp_path, port):
     session = listening_session(port)
     stats_file = tmp_path / "s.json"
-    proc = video(tmp_path / "video.log", "--source", "pattern", "--stats-json", str(stats_file), connect=[port])
+    proc = video(tmp_path / "video.log", "--source", "pattern", "--json", str(stats_file), connect=[port])
     try:
         assert wait_until(lambda: "publishing pattern" in proc.output(), 20.0), proc.output()
         assert not wait_until(lambda: proc.p.poll() is not None, 1.5)

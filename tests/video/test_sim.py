@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 
 from homie_common.keys import RobotKeys
-from homie_common.scene import get_scene
+from homie_sim.scene import get_scene
 from homie_common.state import SimWorld, pack_sim_state
 from homie_robot.backends.shared_world import SharedWorld
 from homie_common.video import VideoReceiver
 from homie_video.sources import sim
-from homie_video.sources.sim import CAMERA_NAME, SimCameraSource, SimRenderer, build_model
+from homie_sim.render import CAMERA_NAME, SimRenderer, build_model
+from homie_video.sources.sim import SimCameraSource
 from tests.conftest import free_port
 from tests.e2e.procs import StateRecorder, cockpit, robot
 from tests.video.helpers import listening_session, video, wait_until
@@ -141,7 +142,7 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
         states.wait_ready(rob)
         rx = VideoReceiver(session, "g1a", "head")
         vid = video(tmp_path / "video.log", "--source", "sim", "--size", f"{W}x{H}", "--fps", "10",
-                    "--stats-json", str(tmp_path / "video.json"), connect=[robot_port, my_port])
+                    "--json", str(tmp_path / "video.json"), connect=[robot_port, my_port])
 
         def frame_after(t_ns: int, timeout: float = 20.0):
             end = time.monotonic() + timeout

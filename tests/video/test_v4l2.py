@@ -95,7 +95,7 @@ def test_reopening_retries_once_per_period_and_logs_each_kind_once(caplog):
 
 def test_service_with_a_missing_camera_keeps_retrying_and_stops_on_sigterm(tmp_path, port):
     log = tmp_path / "video.log"
-    proc = video(log, "--source", f"v4l2:{MISSING}", "--retry", "0.2", "--stats-json", str(tmp_path / "s.json"),
+    proc = video(log, "--source", f"v4l2:{MISSING}", "--retry", "0.2", "--json", str(tmp_path / "s.json"),
                  connect=[port])
     try:
         assert wait_until(lambda: "no such device" in proc.output() or proc.p.poll() is not None, 20)

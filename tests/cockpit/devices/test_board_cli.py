@@ -97,7 +97,7 @@ def test_calibrate_pedals_then_read_them(tmp_path, capsys):
         c = pcal.load(tmp_path / "pedals-P.json")
         assert np.allclose(c.rest, sensor.calibration.rest, atol=3) and np.allclose(c.full, sensor.calibration.full, atol=3)
         capsys.readouterr()
-        assert cockpit_main(["read", "pedals", "--port", path, "--seconds", "0.5"]) == 0
+        assert cockpit_main(["read", "pedals", "--port", path, "--duration", "0.5"]) == 0
         out = capsys.readouterr().out.strip().splitlines()
         assert out and "ok" in out[-1] and out[-1].split()[-1] == "1"  # the direction button, held
     finally:
@@ -112,7 +112,7 @@ def test_device_commands_name_the_devices(capsys):
 
 
 def test_devices_json_reports_every_emulated_device(capsys):
-    assert rig_cli.main_devices(["--emulate", "--json", "--seconds", "0"]) == 0
+    assert rig_cli.main_devices(["--emulate", "--json", "--duration", "0"]) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert {"exo", "glove_left", "glove_right", "pedals"} <= set(report)
     assert report["pedals"]["decoder"]["dropped"] == {"crc": 0, "length": 0}
@@ -120,7 +120,7 @@ def test_devices_json_reports_every_emulated_device(capsys):
 
 def test_devices_json_counts_corruption_while_the_boards_stay_healthy(capsys):
     assert rig_cli.main_devices(["--emulate", "--flip-every", "20", "--garbage-every", "30", "--json",
-                                 "--seconds", "1", "--every", "1"]) == 0
+                                 "--duration", "1", "--every", "1"]) == 0
     report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for board in ("glove_left", "glove_right", "pedals"):
         d = report[board]

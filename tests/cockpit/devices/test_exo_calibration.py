@@ -159,7 +159,8 @@ def test_interactive_wrapper_runs_without_a_terminal(posed_exo, tmp_path, capsys
         hold_pose(cal.POSE_ZERO.q if prompt.startswith("hold pose 1") else cal.POSE_REACH.q)
         return ""
 
-    rc = main_calibrate_exo(["--port", emu.path, "--serial", "pty-1", "--dir", str(tmp_path), "--latency-ms", str(TEST_LATENCY_MS)], prompt=fake_input)
+    rc = main_calibrate_exo(["--port", emu.path, "--serial", "pty-1", "--dir", str(tmp_path),
+                             "--latency-ms", str(TEST_LATENCY_MS)], prompt=fake_input)
     assert rc == 0
     out = capsys.readouterr().out
     assert f"saved {tmp_path / 'exo-pty-1.json'}" in out and "left_shoulder_pitch_joint" in out

@@ -12,7 +12,7 @@ from homie_cockpit.devices.dynamixel.angles import JOINT_NAMES
 from homie_cockpit.devices.dynamixel.emulator import EmulatorConfig
 from homie_cockpit.devices.dynamixel.input import make_exo_input
 from homie_cockpit.devices.dynamixel.motion import HornModel, hold, through_horns
-from homie_cockpit.inputs import InputError
+from homie_drive.frame import InputError
 
 
 def test_exo_input_sends_calibrated_arms_and_drops_them_when_invalid(make_emulator, monkeypatch, tmp_path, g1):

@@ -110,7 +110,7 @@ def test_emulate_prints_the_ptys_that_speak_the_frames_and_writes_a_rig(tmp_path
                 frames += d.feed(port.read(64))
         assert all(f.type == TYPE_PEDALS and len(f.values) == 5 for f in frames)
         out = subprocess.run([sys.executable, "-m", "homie_cockpit.cli", "devices", "--rig", str(rig_file), "--json",
-                              "--seconds", "1.2", "--every", "0.6"], capture_output=True, text=True, timeout=60,
+                              "--duration", "1.2", "--every", "0.6"], capture_output=True, text=True, timeout=60,
                              check=False)
         assert out.returncode == 0, out.stderr
         last = json.loads(out.stdout.strip().splitlines()[-1])

@@ -9,9 +9,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from homie_robot.loco.train.collisions import hand_inertias, principal_axes, reference_model
-from homie_robot.loco.train.config import SimConfig
-from homie_robot.loco.train.sim import build_model
+from homie_train_loco.collisions import hand_inertias, principal_axes, reference_model
+from homie_train_loco.config import SimConfig
+from homie_train_loco.sim import build_model
 
 from homie_common.profiles import load_profile
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from homie_robot.loco.train.config import TrainConfig
-from homie_robot.loco.train.crouch import sole_pitch
-from homie_robot.loco.train.env import VecEnv
-from homie_robot.loco.train.sim import soles_world
+from homie_train_loco.config import TrainConfig
+from homie_train_loco.crouch import sole_pitch
+from homie_train_loco.env import VecEnv
+from homie_train_loco.sim import soles_world
 
 
 def make_env(n: int = 16, fraction: float = 1.0, height: tuple[float, float] = (0.24, 0.74),

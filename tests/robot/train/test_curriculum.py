@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from homie_robot.loco.train.config import CurriculumConfig
-from homie_robot.loco.train.curriculum import (
+from homie_train_loco.config import CurriculumConfig
+from homie_train_loco.curriculum import (
     UpperBodyCurriculum,
     fraction_cdf,
     sample_fraction,

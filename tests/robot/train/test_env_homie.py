@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from homie_robot.loco.train.config import TrainConfig
-from homie_robot.loco.train.env import VecEnv
+from homie_train_loco.config import TrainConfig
+from homie_train_loco.env import VecEnv
 
 CKPT = Path(__file__).resolve().parents[4] / "shared" / "third_party" / "homie" / "deploy.onnx"
 pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=f"HOMIE's released checkpoint is not at {CKPT}")

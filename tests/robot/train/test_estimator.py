@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 import torch
-from homie_robot.loco.train.config import NetConfig
-from homie_robot.loco.train.networks import Estimator, sinkhorn
+from homie_train_loco.config import NetConfig
+from homie_train_loco.networks import Estimator, sinkhorn
 
-SHIPPED_RESUME = Path(__file__).resolve().parents[3] / "services/robot/loco/checkpoints/homie_mj_g1/resume"
+SHIPPED_RESUME = Path(__file__).resolve().parents[3] / "artifacts/loco/homie_mj_g1/resume"
 
 
 def test_sinkhorn_rows_are_distributions_and_prototypes_share_the_mass():
@@ -86,10 +86,10 @@ def old_layout_state(t) -> dict:
 def test_a_state_from_before_the_target_network_loads_and_keeps_its_learning(tmp_path):
     """Each old Adam moment lands with the optimizer that now owns its tensor; the new
     networks start fresh; training goes on."""
-    from homie_robot.loco.train.config import load_config
-    from homie_robot.loco.train.trainer import Trainer
+    from homie_train_loco.config import load_config
+    from homie_train_loco.trainer import Trainer
 
-    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml"))))
+    cfg = load_config(Path(str(resources.files("homie_train_loco").joinpath("configs/tiny.toml"))))
     cfg.run.progress = False
     source = Trainer(cfg, tmp_path / "a")
     old = old_layout_state(source)
@@ -113,7 +113,7 @@ def test_a_state_from_before_the_target_network_loads_and_keeps_its_learning(tmp
 
 @pytest.mark.skipif(not (SHIPPED_RESUME / "envs.pt").is_file(), reason="no shipped resume state")
 def test_the_shipped_resume_state_resumes():
-    from homie_robot.loco.train.trainer import Trainer, load_state
+    from homie_train_loco.trainer import Trainer, load_state
 
     iteration = int(load_state(SHIPPED_RESUME)["iteration"])
     t = Trainer.resume(SHIPPED_RESUME, out_dir=Path("/tmp/homie_test_shipped_resume"))
@@ -127,10 +127,10 @@ def test_the_shipped_resume_state_resumes():
 def test_a_resumed_run_takes_the_estimator_rate_from_its_config(tmp_path):
     """Adam's saved state carries its rate; the config's must win, or a rate could never be
     changed on resume (our G1 run needed exactly that)."""
-    from homie_robot.loco.train.config import load_config
-    from homie_robot.loco.train.trainer import Trainer
+    from homie_train_loco.config import load_config
+    from homie_train_loco.trainer import Trainer
 
-    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml"))))
+    cfg = load_config(Path(str(resources.files("homie_train_loco").joinpath("configs/tiny.toml"))))
     cfg.run.progress = False
     a = Trainer(cfg, tmp_path / "a")
     a.save(tmp_path / "state.pt")

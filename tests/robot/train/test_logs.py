@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 
-from homie_robot.loco.train.logs import MetricsLog
+from homie_train_loco.logs import MetricsLog
 
 
 def read(path):

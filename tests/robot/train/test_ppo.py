@@ -6,9 +6,9 @@ import math
 
 import torch
 from homie_robot.loco.profile import load_policy_profile
-from homie_robot.loco.train.config import NetConfig, PPOConfig, SymmetryConfig
-from homie_robot.loco.train.networks import ActorCritic
-from homie_robot.loco.train.ppo import PPO, Mirrors, Storage, log_prob
+from homie_train_loco.config import NetConfig, PPOConfig, SymmetryConfig
+from homie_train_loco.networks import ActorCritic
+from homie_train_loco.ppo import PPO, Mirrors, Storage, log_prob
 
 
 def asymmetric_setup(seed: int = 0) -> tuple[PPO, Storage, torch.Generator]:

@@ -10,13 +10,13 @@ import copy
 import mujoco
 import numpy as np
 import pytest
-from homie_robot.loco.train.config import RandomizationConfig, SimConfig
-from homie_robot.loco.train.sim import contact_solref, damping_ratio
+from homie_train_loco.config import RandomizationConfig, SimConfig
+from homie_train_loco.sim import contact_solref, damping_ratio
 
 
 @pytest.fixture(scope="module")
 def model() -> mujoco.MjModel:
-    from homie_robot.loco.train.sim import build_model
+    from homie_train_loco.sim import build_model
 
     return build_model(SimConfig())
 
@@ -78,7 +78,7 @@ def test_less_damping_bounces_higher(model):
 def test_torque_offset_adds_a_constant_to_the_actuator_force(model):
     from homie_common.profiles import load_profile
     from homie_robot.loco.profile import load_policy_profile
-    from homie_robot.loco.train.sim import ModelPool, layout
+    from homie_train_loco.sim import ModelPool, layout
 
     lay = layout(model, load_profile("g1"), load_policy_profile("homie_g1"))
     kp, kd = np.full(len(lay.act), 100.0), np.full(len(lay.act), 2.0)

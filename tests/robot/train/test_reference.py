@@ -10,12 +10,11 @@ from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.loco.profile import _parse, load_policy_profile
 from homie_robot.loco.reference import POLICY_DT, SquatReference
 from homie_robot.loco.runner import LocoRunner
-from homie_robot.loco.train.config import TrainConfig
-from homie_robot.loco.train.crouch import reference_offsets
-from homie_robot.loco.train.env import VecEnv
-from homie_robot.loco.train.sim import body_joints
+from homie_train_loco.config import TrainConfig
+from homie_train_loco.crouch import reference_offsets
+from homie_train_loco.env import VecEnv
+from homie_train_loco.sim import body_joints
 
-from homie_common.profiles import load_profile
 
 PROFILE = "homie_g1_squat"
 
@@ -157,7 +156,7 @@ def test_a_state_saved_before_the_reference_loads_standing(ref):
 
 
 def test_an_exported_checkpoints_profile_keeps_the_reference(ref):
-    from homie_robot.loco.train.export import profile_text as exported
+    from homie_train_loco.export import profile_text as exported
 
     p = _parse(exported(PROFILE, "policy_000123"), "policy_000123.toml")
     assert p.name == "policy_000123"

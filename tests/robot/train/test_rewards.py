@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from homie_robot.loco.train.config import RewardConfig
-from homie_robot.loco.train.rewards import knee_term
+from homie_train_loco.config import RewardConfig
+from homie_train_loco.rewards import knee_term
 
 LO, HI = np.array([-0.087267, -0.087267]), np.array([2.8798, 2.8798])
 SCALE = RewardConfig().scales["knee"]

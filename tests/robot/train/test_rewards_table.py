@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from homie_common.profiles import load_profile
 from homie_robot.loco.profile import load_policy_profile
-from homie_robot.loco.train.config import RewardConfig, SimConfig
-from homie_robot.loco.train.rewards import StepData, terms
-from homie_robot.loco.train.sim import body_joints, build_model, layout, soles_world
+from homie_train_loco.config import RewardConfig, SimConfig
+from homie_train_loco.rewards import StepData, terms
+from homie_train_loco.sim import body_joints, build_model, layout, soles_world
 
 CFG = RewardConfig()
 

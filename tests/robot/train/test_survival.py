@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 from homie_robot import loco
-from homie_robot.loco.train.config import load_config
-from homie_robot.loco.train.survival import DEFAULT_CONFIG, main, plain_env_config, survival
+from homie_train_loco.config import load_config
+from homie_train_loco.survival import DEFAULT_CONFIG, main, plain_env_config, survival
 
 PUBLISHED = Path(loco.__file__).parent / "checkpoints" / "homie_mj_g1" / "policy.pt"
 
@@ -51,7 +51,7 @@ def test_a_flailing_policy_falls_and_each_fall_is_timed(tmp_path):
 def test_the_config_holds_the_ratio_and_switches_randomness_off(ratio):
     cfg = plain_env_config(short_config(), ratio, 16)
     assert cfg.env.num_envs == 16 and cfg.env.crouch_start_fraction == 0.0 and not cfg.randomization.enabled
-    from homie_robot.loco.train.curriculum import UpperBodyCurriculum
+    from homie_train_loco.curriculum import UpperBodyCurriculum
 
     c = UpperBodyCurriculum(cfg.curriculum, np.zeros(3), -np.ones(3), np.ones(3), 4, 50)
     assert c.ratio == ratio and not c.update_ratio(1.0)

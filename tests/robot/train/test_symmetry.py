@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from homie_robot.loco.profile import load_policy_profile
-from homie_robot.loco.train.symmetry import (
+from homie_train_loco.symmetry import (
     action_mirror,
     critic_mirror,
     frame_mirror,

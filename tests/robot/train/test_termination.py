@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from homie_robot.loco.train.config import RewardConfig, TrainConfig
-from homie_robot.loco.train.env import VecEnv
-from homie_robot.loco.train.rewards import total, with_termination
+from homie_train_loco.config import RewardConfig, TrainConfig
+from homie_train_loco.env import VecEnv
+from homie_train_loco.rewards import total, with_termination
 
 
 def test_a_fall_goes_below_the_clip():

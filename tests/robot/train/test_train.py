@@ -14,11 +14,11 @@ import torch
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.loco.evaluate import run_episode
 from homie_robot.loco.runner import LocoRunner
-from homie_robot.loco.train import cli, publish
-from homie_robot.loco.train.config import from_dict, load_config
-from homie_robot.loco.train.trainer import Trainer
+from homie_train_loco import cli, publish
+from homie_train_loco.config import from_dict, load_config
+from homie_train_loco.trainer import Trainer
 
-TINY = Path(str(resources.files("homie_robot.loco.train").joinpath("configs/tiny.toml")))
+TINY = Path(str(resources.files("homie_train_loco").joinpath("configs/tiny.toml")))
 
 
 def tiny(**run):
@@ -152,7 +152,7 @@ def test_publish_keeps_a_higher_ranked_policy_and_still_writes_the_latest(tiny_r
 
 @pytest.mark.parametrize("name", ["g1.toml", "g1_paper.toml", "tiny.toml"])
 def test_shipped_configs_load(name):
-    cfg = load_config(Path(str(resources.files("homie_robot.loco.train").joinpath(f"configs/{name}"))))
+    cfg = load_config(Path(str(resources.files("homie_train_loco").joinpath(f"configs/{name}"))))
     assert cfg.env.num_envs > 0 and cfg.ppo.epochs > 0
     if name == "g1_paper.toml":
         assert (cfg.env.num_envs, cfg.ppo.steps_per_iter, cfg.ppo.epochs, cfg.ppo.minibatches) == (4096, 50, 5, 4)

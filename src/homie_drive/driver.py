@@ -1,0 +1,203 @@
+"""The cockpit's sender: one packet per tick from the input, while it holds the lease.
+
+`Cockpit` is also what the web page drives: take and release control, engage, e-stop
+are thread-safe calls; the sender loop owns timing and the publisher.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import zenoh
+
+from homie_drive.config import DriveConfig
+from homie_drive.frame import InputDevice, TeleopFrame
+from homie_drive.lease_client import LeaseError, acquire, lease_request
+from homie_drive.packets import PacketBuilder
+from homie_drive.stages import CommandStages
+from homie_drive.status import StateWatch, StatusLine, format_status
+from homie_common import qos
+from homie_common.keys import RobotKeys, source_instance
+from homie_common.lease import LeaseReply, LeaseRequest
+from homie_common.profiles import RobotProfile
+from homie_common.rate import RateLoop, RateMeter
+from homie_common.realtime import RealtimePromoter
+from homie_common.session import ShutdownSignal
+
+log = logging.getLogger("homie.cockpit")
+
+
+@dataclass
+class DriveStats:
+    source_id: int
+    epoch: int
+    sent: int
+    first_send_ns: int
+    last_send_ns: int
+    duration_s: float
+    overruns: int
+    ended_by: str  # "input" (script done, q), "signal"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class Driver:
+    def __init__(
+        self,
+        cfg: DriveConfig,
+        profile: RobotProfile,
+        device: InputDevice,
+        session: zenoh.Session,
+        shutdown: ShutdownSignal,
+        status: StatusLine | None = None,
+    ) -> None:
+        self.cfg, self.profile, self.device = cfg, profile, device
+        self.session, self.shutdown, self.status = session, shutdown, status
+        self.keys = RobotKeys(cfg.robot)
+        self._token = session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(cfg.source_id)))
+        self.watch = StateWatch(session, self.keys)
+        self.stages = CommandStages(cfg.source_id)
+        self.watch.listeners.append(self.stages.on_state)
+        self._pub = qos.COMMAND.publisher(session, self.keys.cmd)
+        self.builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
+        self.meter = RateMeter()
+        self.holding = False
+        self.last_frame: TeleopFrame | None = None
+        self.sent = 0
+        self._estop = False
+        self._lock = threading.Lock()
+        self.input_ended = False
+        self._reacquiring = threading.Lock()
+        self._next_reacquire = 0.0
+
+    # ---- control, from any thread -----------------------------------------------------
+    def take_control(self, wait_s: float | None = None) -> LeaseReply:
+        reply = acquire(
+            self.session, self.keys, self.cfg.source_id, self.cfg.name,
+            self.cfg.lease_wait_s if wait_s is None else wait_s, self.shutdown.event,
+            auto=self.cfg.auto, queue=self.cfg.queue_for_lease,
+        )
+        with self._lock:
+            self.builder.epoch, self.holding, self._estop = reply.epoch, True, False
+        log.info("lease acquired on %s: source %d, epoch %d", self.cfg.robot, self.cfg.source_id, reply.epoch)
+        return reply
+
+    def release_control(self) -> LeaseReply | None:
+        with self._lock:
+            was, self.holding = self.holding, False
+        if not was:
+            return None
+        return lease_request(self.session, self.keys, LeaseRequest("release", self.cfg.source_id, self.cfg.name), 0.5)
+
+    def engage(self) -> LeaseReply | None:
+        """Leave damping (after an e-stop): the robot then runs the engage gate again."""
+        with self._lock:
+            self._estop = False
+        return lease_request(self.session, self.keys, LeaseRequest("engage", self.cfg.source_id, self.cfg.name), 1.0)
+
+    def estop(self) -> LeaseReply | None:
+        """Every packet from now on carries ESTOP, until `engage`; and a `damp` request over
+        the reliable lease channel, which works without the lease and when the command
+        link is the part that failed."""
+        with self._lock:
+            self._estop = True
+        return lease_request(self.session, self.keys, LeaseRequest("damp", self.cfg.source_id, self.cfg.name), 1.0)
+
+    @property
+    def estopped(self) -> bool:
+        return self._estop
+
+    # ---- the sender loop --------------------------------------------------------------
+    def run(self) -> DriveStats:
+        cfg = self.cfg
+        realtime = RealtimePromoter(cfg.rt_priority)  # the sender loop included: it is the clock
+        realtime.refresh()
+        loop = RateLoop(cfg.rate_hz, stop=self.shutdown.event)
+        first_ns, last_ns, ended_by = 0, 0, "signal"
+        self.device.start()
+        t0 = time.monotonic()
+        try:
+            while loop.wait():
+                t_read_ns = time.time_ns()
+                frame = self.device.read(time.monotonic() - t0)
+                t_mapped_ns = time.time_ns()
+                if frame is None:
+                    ended_by, self.input_ended = "input", True
+                    break
+                with self._lock:
+                    if self._estop:
+                        frame.estop = True
+                    self.last_frame = frame
+                    seq = self.builder.seq
+                    packet = self.builder.build(frame) if self.holding else None
+                if packet is not None:
+                    self.stages.sent(seq, frame.t_sample_ns or t_read_ns, t_mapped_ns, self.builder.last_t_send_ns)
+                    for _ in range(cfg.copies):  # express puts: each copy is its own datagram
+                        self._pub.put(packet)
+                    last_ns = time.time_ns()
+                    first_ns = first_ns or last_ns
+                    self.sent += 1
+                    self.meter.tick()
+                if self.sent % 1000 == 1:
+                    realtime.refresh()  # Zenoh may have started threads since
+                state = self.watch.poll()  # keeps `watch.latest` fresh for the status line and the web page
+                self._recover_lease(state)
+                if self.status is not None:
+                    self.status.show(format_status(self.meter.rate(), self.sent, state, cfg.source_id))
+        finally:
+            self.device.close()
+            if self.status is not None:
+                self.status.end()
+            release = self.release_control()
+            if release is not None and not release.ok:
+                log.warning("lease release refused: %s", release.reason)
+        return DriveStats(
+            source_id=cfg.source_id, epoch=self.builder.epoch, sent=self.sent, first_send_ns=first_ns,
+            last_send_ns=last_ns, duration_s=time.monotonic() - t0, overruns=loop.stats.overruns, ended_by=ended_by,
+        )
+
+    def _recover_lease(self, state) -> None:
+        """A link gap longer than the robot's lease silence ends our lease: take it back if it is free.
+
+        The robot then runs its engage gate, so nothing moves unless our pose matches.
+        """
+        if not self.holding or state is None or state.lease_epoch == self.builder.epoch or state.lease_holder is not None:
+            return
+        now = time.monotonic()
+        if now < self._next_reacquire or not self._reacquiring.acquire(blocking=False):
+            return
+        self._next_reacquire = now + 1.0
+
+        def retake() -> None:
+            try:
+                log.warning("lease lost (epoch %d now %d): taking it back", self.builder.epoch, state.lease_epoch)
+                self.take_control(wait_s=1.0)
+            except LeaseError as exc:
+                log.warning("could not take the lease back: %s", exc)
+            finally:
+                self._reacquiring.release()
+
+        threading.Thread(target=retake, name="lease-retake", daemon=True).start()
+
+    def close(self) -> None:
+        self._token.undeclare()
+
+    def snapshot(self) -> dict:
+        """What the operator's page shows about the cockpit itself."""
+        f = self.last_frame
+        return {
+            "source_id": self.cfg.source_id,
+            "holding": self.holding,
+            "estop": self._estop,
+            "rate_hz": round(self.meter.rate(), 1),
+            "sent": self.sent,
+            "input": f"{self.device.name} ({'ended' if self.input_ended else 'running'})",
+            "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
+            "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
+            "command_path": self.stages.summary(),
+        }

@@ -1,0 +1,99 @@
+"""`homie-train-auto` (behaviour cloning on a recorded dataset) and `homie-policy` (let the
+trained π_auto drive a robot as a SOURCE_AUTO lease holder)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    from homie_policy.auto.train import TrainConfig, train
+
+    p = argparse.ArgumentParser(prog="homie-train-auto", description="train π_auto on a homie-record dataset")
+    p.add_argument("--dataset", type=Path, required=True)
+    p.add_argument("--out", type=Path, required=True, help="checkpoint folder (policy.pt, loss.csv, loss.png)")
+    p.add_argument("--steps", type=int, default=TrainConfig.steps)
+    p.add_argument("--batch", type=int, default=TrainConfig.batch)
+    p.add_argument("--chunk", type=int, default=TrainConfig.chunk, help="actions predicted per inference")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, help="torch CPU threads (default torch's; 1 on a shared 2-core machine)")
+    p.add_argument("--no-progress", action="store_true")
+    a = p.parse_args(argv)
+    try:
+        cfg = TrainConfig(steps=a.steps, batch=a.batch, chunk=a.chunk, seed=a.seed, threads=a.threads)
+        summary = train(a.dataset, a.out, cfg, progress=not a.no_progress)
+    except (OSError, ValueError, KeyError) as exc:
+        print(f"homie-train-auto: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def policy_main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="homie-policy", description="π_auto drives the robot (an operator may take over)")
+    p.add_argument("--checkpoint", type=Path, required=True)
+    p.add_argument("--robot", default="g1a")
+    p.add_argument("--profile", default="g1")
+    p.add_argument("--rate", type=float, default=50.0, help="packets per second (default 50)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--lease-wait", type=float, default=10.0)
+    p.add_argument("--json", type=Path, metavar="FILE")
+    add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+    from homie_drive.driver import Driver
+    from homie_drive.config import DriveConfig
+    from homie_drive.lease_client import LeaseError
+    from homie_common.profiles import load_profile
+    from homie_policy.auto.driver import PolicyInput
+
+    try:
+        profile = load_profile(a.profile)
+        cfg = DriveConfig(robot=a.robot, profile=a.profile, rate_hz=a.rate, name="pi_auto", auto=True,
+                            lease_wait_s=a.lease_wait)
+        shutdown = ShutdownSignal().install()
+        session = open_session(ZenohOptions.from_args(a, default_connect=DEFAULT_ENDPOINT))
+    except (SessionError, ValueError) as exc:
+        print(f"homie-policy: error: {exc}", file=sys.stderr)
+        return 2
+    device = cockpit = None
+    try:
+        device = PolicyInput(a.checkpoint, session, a.robot, profile)
+        cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown)
+        cockpit.take_control()
+        stats = cockpit.run()
+    except (LeaseError, ValueError, OSError) as exc:
+        print(f"homie-policy: error: {exc}", file=sys.stderr)
+        return 3 if isinstance(exc, LeaseError) else 2
+    finally:
+        if device is not None:
+            device.close()  # idempotent: the sender loop closes it too
+        if cockpit is not None:
+            cockpit.close()
+        session.close()
+    if a.json:
+        a.json.write_text(json.dumps({**stats.to_dict(), "inferences": device.inferences,
+                                            "command_path": cockpit.stages.summary()}, indent=2))
+    return 0
+
+
+class _Timed:
+    """The policy input, ended after `duration` seconds (None: until Ctrl-C)."""
+
+    def __init__(self, inner, duration: float | None) -> None:
+        self.inner, self.duration, self.name = inner, duration, inner.name
+
+    def start(self) -> None:
+        self.inner.start()
+
+    def read(self, t: float):
+        return None if self.duration is not None and t >= self.duration else self.inner.read(t)
+
+    def close(self) -> None:
+        self.inner.close()

@@ -1,0 +1,112 @@
+"""π_auto behind the cockpit's input seam: the cockpit's sender, lease (as SOURCE_AUTO)
+and status do the rest, so a policy drives exactly as an operator does and an operator
+can always take the robot back.
+
+An inference thread runs at the dataset's rate (10 Hz): the newest state and camera frame
+in, a chunk of actions out. The sender asks for a frame at its own rate and gets the
+chunk's step for the time elapsed since that chunk, so packets keep flowing between
+inferences. No fresh state or image: no groups valid, and the robot holds.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import cv2
+import numpy as np
+import torch
+import zenoh
+
+from homie_drive.frame import TeleopFrame
+from homie_common.keys import RobotKeys
+from homie_common.profiles import RobotProfile
+from homie_policy.auto.train import load_policy
+from homie_policy.recorder.frames import FrameBuilder
+from homie_policy.recorder.live import LatestStates
+from homie_common.video import VideoReceiver
+
+log = logging.getLogger("homie.policy")
+FRESH_S = 0.5
+
+
+class PolicyInput:
+    name = "pi_auto"
+
+    def __init__(self, checkpoint, session: zenoh.Session, robot: str, profile: RobotProfile,
+                 device: str = "cpu", threads: int | None = 1) -> None:
+        if device == "cpu" and threads:
+            torch.set_num_threads(threads)  # two threads on a busy 2-core machine ran 10x slower here
+        self.model, meta = load_policy(checkpoint, device)
+        self.device = device
+        self.fps = int(meta["fps"])
+        self.frames = FrameBuilder(profile)
+        if meta["state_names"] != self.frames.state_names or meta["action_names"] != self.frames.action_names:
+            raise ValueError("the checkpoint was trained on another joint layout than this robot profile's")
+        camera = meta["camera_key"].rsplit(".", 1)[-1]
+        self.size = (self.model.cfg.width, self.model.cfg.height)
+        self.profile = profile
+        self.states = LatestStates(session, RobotKeys(robot))
+        self.video = VideoReceiver(session, robot, camera)
+        self._chunk: tuple[float, np.ndarray] | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="pi_auto", daemon=True)
+        self.inferences = 0
+        self.infer_ms: list[float] = []
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _observe(self) -> tuple[np.ndarray, np.ndarray] | None:
+        st, img = self.states.latest(), self.video.latest()
+        now = time.monotonic()
+        if st is None or now - st.t_mono > FRESH_S or img is None or img.image is None \
+                or time.time_ns() - img.t_received_ns > FRESH_S * 1e9:
+            return None
+        q = np.asarray(st.value.q, dtype=np.float32)
+        rgb = cv2.cvtColor(cv2.resize(img.image, self.size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
+        return rgb, q[self.frames.upper]
+
+    def _run(self) -> None:
+        period = 1.0 / self.fps
+        while not self._stop.wait(period):
+            obs = self._observe()
+            if obs is None:
+                with self._lock:
+                    self._chunk = None
+                continue
+            t0 = time.monotonic()
+            rgb, state = obs
+            chunk = self.model.act(torch.from_numpy(rgb[None]).to(self.device),
+                                   torch.from_numpy(state[None]).to(self.device))[0].cpu().numpy()
+            with self._lock:
+                self._chunk = (t0, chunk)
+            self.inferences += 1
+            self.infer_ms.append((time.monotonic() - t0) * 1e3)
+
+    def read(self, t: float) -> TeleopFrame:
+        with self._lock:
+            chunk = self._chunk
+        if chunk is None or time.monotonic() - chunk[0] > FRESH_S:
+            return TeleopFrame()  # nothing valid: the robot holds
+        t0, actions = chunk
+        a = actions[min(len(actions) - 1, int((time.monotonic() - t0) * self.fps))]
+        n_arm, n_hand = len(self.profile.arm_idx), len(self.profile.hand_idx)
+        return TeleopFrame(
+            arms=a[:n_arm].astype(float), hands=a[n_arm:n_arm + n_hand].astype(float),
+            waist_yaw=float(a[n_arm + n_hand]), loco=a[n_arm + n_hand + 1:].astype(float),
+            t_sample_ns=time.time_ns() - int((time.monotonic() - t0) * 1e9),
+        )
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(2.0)
+        self.video.close()
+        self.states.close()
+        if self.infer_ms:
+            log.info("π_auto: %d inferences, p50 %.1f ms", self.inferences, float(np.median(self.infer_ms)))

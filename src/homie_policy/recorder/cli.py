@@ -1,0 +1,80 @@
+"""`homie-record`: record a robot's demonstrations into a LeRobotDataset v3 folder."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+from homie_common.keys import check_id
+from homie_common.profiles import load_profile
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_policy.recorder.dataset import DatasetError
+from homie_policy.recorder.episodes import SegmentConfig
+from homie_policy.recorder.recorder import Recorder, RecorderConfig
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="homie-record", description=__doc__)
+    p.add_argument("--out", type=Path, required=True, help="dataset folder (created, or extended if it exists)")
+    p.add_argument("--task", default="teleoperation", help="what the operator is doing, stored per episode")
+    p.add_argument("--robot", default="g1a")
+    p.add_argument("--profile", default="g1", help="robot profile (default g1)")
+    p.add_argument("--fps", type=int, default=10, help="frames per second (default 10, the paper's)")
+    p.add_argument("--camera", default="head")
+    p.add_argument("--size", type=_size, default=(640, 480), help="stored image size WIDTHxHEIGHT (default 640x480)")
+    p.add_argument("--episodes", type=int, help="stop after this many saved episodes")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--include-auto", action="store_true", help="also record while a policy (SOURCE_AUTO) drives")
+    p.add_argument("--min-frames", type=int, default=10, help="drop shorter episodes (default 10)")
+    p.add_argument("--json", type=Path, metavar="FILE", help="write what was recorded as JSON on exit")
+    add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
+    modes = ("teleop", "auto") if args.include_auto else ("teleop",)
+    try:
+        check_id("robot", args.robot)
+        cfg = RecorderConfig(robot=args.robot, task=args.task, fps=args.fps, camera=args.camera, size=args.size,
+                             episodes=args.episodes, segment=SegmentConfig(modes=modes, min_frames=args.min_frames))
+        profile = load_profile(args.profile)
+        shutdown = ShutdownSignal().install()
+        session = open_session(ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT))
+    except (SessionError, ValueError) as exc:
+        print(f"homie-record: error: {exc}", file=sys.stderr)
+        return 2
+    recorder = None
+    try:
+        recorder = Recorder(cfg, profile, session, args.out)
+        logging.getLogger("homie.record").info("recording %s into %s (%d episodes there), task %r",
+                                               args.robot, args.out, len(recorder.writer.episodes), args.task)
+        stats = recorder.run(shutdown.event, args.duration)
+    except (DatasetError, ValueError) as exc:
+        print(f"homie-record: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if recorder is not None:
+            recorder.close()
+        session.close()
+    if args.json:
+        args.json.write_text(json.dumps({**asdict(stats), "total_episodes": len(recorder.writer.episodes)},
+                                              indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

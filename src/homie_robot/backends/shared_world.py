@@ -1,0 +1,138 @@
+"""Several simulated robots in one MuJoCo world, each behind its own backend.
+
+Each robot service keeps its own control loop and sees only a `WorldRobotView`: the same
+seam as a robot alone (`RobotBackend`), so the controller, the supervisor and the lease
+cannot tell. The physics is one model and one data: an apple handed from one robot to
+the other really touches both, and the robots can bump into each other.
+
+Stepping: every view calls `step` once per control period, from its own thread; the
+world advances when all of them have (a barrier), so each robot's reading after `step` is
+the state after the same physics interval. If one robot stops stepping, the others do
+not wait forever: after `stall_timeout_s` their `step` raises, which stops their service.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import mujoco
+import numpy as np
+
+from homie_common.profiles import RobotProfile
+from homie_sim.scene import SceneConfig, build_spec, prefix
+from homie_common.state import SimWorld
+from homie_robot.backends import BackendReading
+from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, advance
+
+
+class WorldClosed(RuntimeError):
+    """The shared world was closed while a robot was stepping it (shutdown)."""
+
+
+class SharedWorld:
+    def __init__(self, profile: RobotProfile, scene: SceneConfig, robots: list[str], *, harness: bool = True,
+                 harness_cfg: HarnessConfig | None = None, stall_timeout_s: float = 2.0) -> None:
+        self.profile, self.scene, self.robots = profile, scene, list(robots)
+        self.model = build_spec(profile, scene, self.robots).compile()
+        self.data = mujoco.MjData(self.model)
+        self.bindings = {r: RobotBinding(self.model, profile, prefix(r), p) for r, p in zip(self.robots, scene.placements)}
+        self.harness = harness
+        self.harness_cfg = harness_cfg or HarnessConfig()
+        self.stall_timeout_s = stall_timeout_s
+        self._lock = threading.Lock()  # targets and readings never interleave with a physics step
+        self._barrier = threading.Barrier(len(self.robots), action=self._advance)
+        self._dt = 0.0
+        self.closed = False
+        self.advances = 0
+        self.reset()
+
+    def reset(self) -> None:
+        with self._lock:
+            mujoco.mj_resetData(self.model, self.data)
+            for b in self.bindings.values():
+                b.place(self.data)
+                b.set_targets(self.model, self.data, self.profile.default_pose, self.profile.kp, self.profile.kd)
+            mujoco.mj_forward(self.model, self.data)
+
+    def view(self, robot: str) -> WorldRobotView:
+        if robot not in self.bindings:
+            raise ValueError(f"robot {robot!r} is not in this world (it holds {', '.join(self.robots)})")
+        return WorldRobotView(self, robot)
+
+    def _advance(self) -> None:
+        """Run by the last robot to arrive: one control period of physics for everyone."""
+        with self._lock:
+            advance(self.model, self.data, list(self.bindings.values()), self._dt,
+                    self.harness_cfg if self.harness else None)
+        self.advances += 1
+
+    def step_all(self, dt: float) -> None:
+        """One period for everyone from a single thread (tools and tests that drive every robot)."""
+        self._dt = dt
+        self._advance()
+
+    def step(self, dt: float) -> None:
+        """One robot's step: waits for the others, then the physics has advanced one period."""
+        self._dt = dt
+        try:
+            self._barrier.wait(timeout=self.stall_timeout_s)
+        except threading.BrokenBarrierError:
+            if self.closed:
+                raise WorldClosed("the shared world was closed") from None
+            raise RuntimeError(
+                f"shared world {self.scene.name!r}: not every robot stepped within {self.stall_timeout_s:g} s "
+                f"(robots: {', '.join(self.robots)})"
+            ) from None
+
+    def set_targets(self, robot: str, q: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
+        with self._lock:
+            self.bindings[robot].set_targets(self.model, self.data, q, kp, kd)
+
+    def read(self, robot: str) -> BackendReading:
+        with self._lock:
+            return self.bindings[robot].read(self.data)
+
+    def qpos(self) -> np.ndarray:
+        with self._lock:
+            return self.data.qpos.copy()
+
+    def touching(self, body: str) -> set[str]:
+        """Names of the bodies `body` is in contact with now ("world" for the floor)."""
+        with self._lock:
+            me = self.model.body(body).id
+            out = set()
+            for c in self.data.contact[: self.data.ncon]:
+                a, b = self.model.geom_bodyid[c.geom1], self.model.geom_bodyid[c.geom2]
+                if me in (a, b):
+                    out.add(self.model.body(b if a == me else a).name)
+            return out
+
+    def close(self) -> None:
+        """Releases every robot waiting in `step` (each gets WorldClosed)."""
+        self.closed = True
+        self._barrier.abort()
+
+
+class WorldRobotView:
+    """One robot of a `SharedWorld`, as a `RobotBackend`."""
+
+    def __init__(self, world: SharedWorld, robot: str) -> None:
+        self.world, self.robot = world, robot
+        self.profile = world.profile
+        self.sim_world = SimWorld(world.scene.name, tuple(world.robots))  # published with the qpos
+
+    def set_targets(self, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
+        self.world.set_targets(self.robot, q_target, kp, kd)
+
+    def step(self, dt: float) -> None:
+        self.world.step(dt)
+
+    def read(self) -> BackendReading:
+        return self.world.read(self.robot)
+
+    def qpos(self) -> np.ndarray:
+        """The whole world's qpos: the video service renders every robot and prop from it."""
+        return self.world.qpos()
+
+    def close(self) -> None:
+        self.world.close()

@@ -1,0 +1,170 @@
+"""`homie-robot`: run one robot (simulated or real), or the robots of a shared simulated world, as a Zenoh process."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from typing import TYPE_CHECKING
+
+from homie_cli.commands import Subcommand, dispatch, program_parser
+from homie_cli.options import add_options, from_args
+from homie_common.keys import check_id
+from homie_common.profiles import RobotProfile, load_profile
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_sim.assets import AssetError
+from homie_sim.scene import SCENES, get_scene
+from homie_robot.backends import BackendOptions, make_backend
+from homie_robot.config import RobotServiceConfig
+from homie_robot.loco.shipped import resolve_policy
+from homie_robot.supervisor import SafetyConfig
+
+if TYPE_CHECKING:
+    from homie_robot.loco.runner import LocoRunner
+
+log = logging.getLogger("homie.robot")
+
+
+SUBCOMMANDS = {
+    "eval-loco": Subcommand("score a π_loco checkpoint in MuJoCo (survival, tracking, squat sweep)",
+                            "homie_robot.loco.eval_cli:main"),
+    "rehearse": Subcommand("play cockpit scripts in a scene through the robot's target shaping, no services",
+                           "homie_robot.rehearse_cli:main"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = program_parser("homie-robot", "Run a homie robot service (the MuJoCo G1 with --sim).", SUBCOMMANDS)
+    p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
+    p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
+    p.add_argument("--iface", help="unitree: the network interface on the robot's network (e.g. eth0)")
+    p.add_argument(
+        "--robot", action="append", metavar="ID",
+        help="robot id, the key prefix homie/<robot>/ (default g1a); with --scene, once per robot (default g1a, g1b)",
+    )
+    p.add_argument(
+        "--scene", choices=sorted(SCENES),
+        help="sim: several robots in one MuJoCo world, one service each in this process "
+        "(handover: two G1s facing each other, an apple on a pedestal beside them)",
+    )
+    p.add_argument(
+        "--policy", metavar="CKPT|none",
+        help="π_loco checkpoint (.onnx, .pt) the legs run; default in sim: the one homie ships (trained with "
+        "homie-train-loco), with --scene or on hardware: none; none: legs hold the default pose",
+    )
+    p.add_argument("--policy-profile", metavar="NAME|TOML", help="policy layout (default: CKPT's .toml, else homie_g1)")
+    p.add_argument(
+        "--harness",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="sim: elastic band holding the pelvis up (default: on only with --policy none)",
+    )
+    add_options(p, RobotServiceConfig)
+    add_options(p.add_argument_group("safety"), SafetyConfig)
+    p.add_argument("-v", "--verbose", action="store_true")
+    add_zenoh_args(p, role_default=f"listen on {DEFAULT_ENDPOINT}")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    return dispatch(sys.argv[1:] if argv is None else argv, SUBCOMMANDS, run)
+
+
+def run(argv: list[str]) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        stream=sys.stderr,
+    )
+    backend_name = "sim" if args.sim else args.backend
+    if backend_name is None:
+        print("homie-robot: error: choose --sim (MuJoCo G1) or --backend unitree (the real G1)", file=sys.stderr)
+        return 2
+    try:
+        robots = robot_ids(args, backend_name)
+        cfgs = [service_config(args, robot, backend_name) for robot in robots]
+        cfg = cfgs[0]
+        profile = load_profile(cfg.profile)
+        locomotion = {c.robot: load_locomotion(c, profile) for c in cfgs}
+        world = None
+        if args.scene:
+            from homie_robot.backends.shared_world import SharedWorld
+
+            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness)
+            backends = {r: world.view(r) for r in robots}
+        else:
+            backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}
+        zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
+        shutdown = ShutdownSignal().install()
+        session = open_session(zopts)
+    except (AssetError, SessionError, ValueError, RuntimeError) as exc:
+        print(f"homie-robot: error: {exc}", file=sys.stderr)
+        return 2
+    from homie_robot.service import RobotService
+
+    failed: list[str] = []
+    try:
+        log.info(
+            "%s: %s backend%s, %s, %.0f Hz control x%.2g speed, harness %s, legs: %s",
+            ", ".join(robots), cfg.backend, f" (scene {args.scene}, one world)" if args.scene else "",
+            ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
+            "on" if cfg.harness else "off", cfg.policy or "default pose (no policy)",
+        )
+        services = {c.robot: RobotService(c, profile, backends[c.robot], session, shutdown, locomotion[c.robot]) for c in cfgs}
+        if world is None:
+            services[cfg.robot].run()
+        else:
+            from homie_robot.together import run_together
+
+            failed = run_together(services, world, shutdown)
+    finally:
+        session.close()
+        for b in backends.values():
+            b.close()
+    log.info("%s: stopped", ", ".join(robots))
+    return 1 if failed else 0
+
+
+def robot_ids(args: argparse.Namespace, backend: str) -> list[str]:
+    """The robots this process runs: one, or one per place in the scene."""
+    if args.scene is None:
+        if args.robot and len(args.robot) > 1:
+            raise ValueError("several --robot ids run in one process only in a shared world: add --scene handover")
+        robots = args.robot or ["g1a"]
+    else:
+        if backend != "sim":
+            raise ValueError("--scene is a simulated world: use it with --sim")
+        n = len(get_scene(args.scene).placements)
+        robots = args.robot or [f"g1{chr(ord('a') + i)}" for i in range(n)]
+        if len(robots) != n:
+            raise ValueError(f"scene {args.scene} holds {n} robots: give --robot {n} times (or not at all), got {len(robots)}")
+    for r in robots:
+        check_id("robot", r)
+    return robots
+
+
+def service_config(args: argparse.Namespace, robot: str, backend: str) -> RobotServiceConfig:
+    policy = resolve_policy(args.policy, backend, args.scene)
+    return from_args(
+        RobotServiceConfig, args,
+        robot=robot,
+        backend=backend,
+        safety=from_args(SafetyConfig, args),
+        harness=args.harness if args.harness is not None else policy is None,
+        policy=policy,
+        policy_profile=args.policy_profile,
+    )
+
+
+def load_locomotion(cfg: RobotServiceConfig, profile: RobotProfile) -> LocoRunner | None:
+    """Each robot its own π_loco instance: the runner keeps per-robot history."""
+    if cfg.policy is None:
+        return None
+    from homie_robot.loco.runner import LocoRunner
+
+    return LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Typed configuration of the robot service: the one place its defaults live; the command line is built from it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from homie_cli.options import opt
+from homie_robot.supervisor import SafetyConfig
+
+
+@dataclass
+class RobotServiceConfig:
+    robot: str = "g1a"
+    profile: str = field(default="g1", metadata=opt("robot profile name or TOML path"))
+    backend: str = "sim"
+    control_hz: float = 50.0
+    speed: float = field(default=1.0, metadata=opt("sim: run this many times faster than real time", metavar="FACTOR"))
+    safety: SafetyConfig = field(default_factory=SafetyConfig)  # stop levels, engage gate, lease silence
+    upper_body_max_vel: float = field(default=3.0, metadata=opt("upper-body target velocity limit", flag="--max-vel",
+                                                                unit="rad/s"))
+    hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
+    harness: bool = True  # sim only: elastic band holding the pelvis up
+    policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
+    policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1
+    rt_priority: int = field(default=10, metadata=opt("SCHED_FIFO priority of the communication threads, 0 = off"))
+
+    def __post_init__(self) -> None:
+        if not self.speed > 0:
+            raise ValueError(f"--speed must be positive, got {self.speed}")
+        if not self.control_hz > 0:
+            raise ValueError(f"control rate must be positive, got {self.control_hz}")
