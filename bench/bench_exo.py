@@ -6,8 +6,10 @@ The servo chain is the pty emulator in its own process with the wire-time model 
 (bytes·10/baud, Return Delay Time 0, a 1 ms USB latency timer), so the figures are what
 the bus allows, not what a pty allows. Also measured: the factory 16 ms latency timer,
 the untimed pty (SDK + pty cost alone), and the CPU a plain read loop costs with the
-stock SDK port (busy-polling) against homie's `WaitingPort` (select). Target: >= 300 Hz
-at 1 Mbps.
+stock SDK port (busy-polling) against homie's `WaitingPort` (select), and the factory Return
+Delay Time (500 µs) with a 1 ms timer. Target: >= 300 Hz at 1 Mbps. The tests only check
+that these reads succeed (tests/cockpit/devices/: test_exo_driver.py, test_exo_cli.py,
+test_dxl_emulator.py); the rates are measured here.
 """
 
 from __future__ import annotations
@@ -35,10 +37,10 @@ from homie_cockpit.devices.dynamixel.wire import WireConfig  # noqa: E402
 TARGET_HZ_1M = 300.0
 
 
-def exo_rate(baud: int, method: str, latency_ms: float | None, seconds: float) -> dict:
+def exo_rate(baud: int, method: str, latency_ms: float | None, seconds: float, rdt_us: int = 0) -> dict:
     """Reads/s of one bus of 14 servos through ExoArms (its reader thread), and CPU of this process."""
     wire = WireConfig(latency_ms) if latency_ms is not None else None
-    config = EmulatorConfig.chain(14, baud=baud, wire=wire)
+    config = EmulatorConfig.chain(14, baud=baud, wire=wire, return_delay_us=rdt_us)
     with EmulatorProcess(config, through_horns(wave(), HornModel.identity())) as emu:
         with ExoArms(ExoConfig.one_bus(emu.path, baud=baud, latency_timer_ms=latency_ms or 1, method=method)) as arms:
             reader = arms.readers[0]
@@ -49,13 +51,13 @@ def exo_rate(baud: int, method: str, latency_ms: float | None, seconds: float) -
             n1, f1, t1, c1 = reader.reads, reader.failures, time.monotonic(), time.process_time()
             used = reader.method_in_use
     return {
-        "baud": baud, "method": used, "latency_timer_ms": latency_ms, "hz": (n1 - n0) / (t1 - t0),
+        "baud": baud, "method": used, "latency_timer_ms": latency_ms, "return_delay_us": rdt_us, "hz": (n1 - n0) / (t1 - t0),
         "failures": f1 - f0, "reads": n1 - n0, "cpu_core_fraction": (c1 - c0) / (t1 - t0),
     }
 
 
-def loop_cpu(stock: bool, seconds: float) -> dict:
-    """A bare Fast Sync Read loop at 1 Mbps (wire model on): rate and CPU with either port."""
+def loop_cpu(stock: bool, seconds: float, method: str = "fast") -> dict:
+    """A bare Sync / Fast Sync Read loop at 1 Mbps (wire model on): rate and CPU with either port."""
     with EmulatorProcess(EmulatorConfig.chain(14, wire=WireConfig(1.0))) as emu:
         if stock:
             port = PortHandler(emu.path)
@@ -67,12 +69,14 @@ def loop_cpu(stock: bool, seconds: float) -> dict:
         g = GroupSyncRead(port, ph, 132, 4)
         for i in range(1, 15):
             g.addParam(i)
+        read = g.fastSyncRead if method == "fast" else g.txRxPacket
         n, t0, c0 = 0, time.monotonic(), time.process_time()
         while time.monotonic() - t0 < seconds:
-            n += g.fastSyncRead() == COMM_SUCCESS
+            n += read() == COMM_SUCCESS
         t1, c1 = time.monotonic(), time.process_time()
         port.closePort()
-    return {"port": "stock PortHandler" if stock else "WaitingPort", "hz": n / (t1 - t0), "cpu_core_fraction": (c1 - c0) / (t1 - t0)}
+    return {"port": "stock PortHandler" if stock else "WaitingPort", "method": method, "hz": n / (t1 - t0),
+            "cpu_core_fraction": (c1 - c0) / (t1 - t0)}
 
 
 def main() -> None:
@@ -93,19 +97,21 @@ def main() -> None:
     rows = []
     plan = [(b, m, 1.0) for b in (1_000_000, 4_000_000) for m in ("sync", "fast")]
     plan += [(1_000_000, "sync", 16.0), (1_000_000, "fast", None), (4_000_000, "fast", None)]
-    print(f"{'baud':>9} {'method':>6} {'latency timer':>14} {'reads/s':>8} {'failed':>6} {'CPU':>5}")
-    for baud, method, lt in plan:
-        r = exo_rate(baud, method, lt, a.duration)
+    plan = [(b, m, lt, 0) for b, m, lt in plan] + [(1_000_000, "fast", 1.0, 500)]  # factory RDT: docs/devices.md §1.7 ~104 Hz
+    print(f"{'baud':>9} {'method':>6} {'latency timer':>14} {'RDT':>6} {'reads/s':>8} {'failed':>6} {'CPU':>5}")
+    for baud, method, lt, rdt in plan:
+        r = exo_rate(baud, method, lt, a.duration, rdt)
         rows.append(r)
         lt_s = f"{lt:g} ms" if lt is not None else "no wire model"
         flag = ""
-        if baud == 1_000_000 and lt == 1.0:
+        if baud == 1_000_000 and lt == 1.0 and rdt == 0:
             flag = "  (target >= 300: " + ("met)" if r["hz"] >= TARGET_HZ_1M else "MISSED)")
-        print(f"{baud:>9} {r['method']:>6} {lt_s:>14} {r['hz']:>8.0f} {r['failures']:>6} {r['cpu_core_fraction']:>5.0%}{flag}")
-    print("bare Fast Sync Read loop, 1 Mbps, 1 ms latency timer:")
-    loops = [loop_cpu(stock, min(a.duration, 2.0)) for stock in (True, False)]
+        print(f"{baud:>9} {r['method']:>6} {lt_s:>14} {rdt:>3} µs {r['hz']:>8.0f} {r['failures']:>6} "
+              f"{r['cpu_core_fraction']:>5.0%}{flag}")
+    print("bare read loop, 1 Mbps, 1 ms latency timer (the wire allows 333 Hz Sync, 500 Hz Fast):")
+    loops = [loop_cpu(stock, min(a.duration, 2.0), m) for stock, m in ((True, "sync"), (True, "fast"), (False, "fast"))]
     for r in loops:
-        print(f"  {r['port']:>18}: {r['hz']:.0f} reads/s, {r['cpu_core_fraction']:.0%} of a core")
+        print(f"  {r['port']:>18} {r['method']:>4}: {r['hz']:.0f} reads/s, {r['cpu_core_fraction']:.0%} of a core")
     result = {"machine": info, "sdk": sdk, "seconds": a.duration, "exo": rows, "loop_cpu": loops, "target_hz_1mbps": TARGET_HZ_1M}
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)

@@ -1,4 +1,4 @@
-"""Shared helpers: the G1 profile, free ports, and packets from a known sender."""
+"""Shared helpers: the G1 profile, free ports, and packets from a known sender; the process reaper."""
 
 from __future__ import annotations
 
@@ -27,3 +27,13 @@ def port() -> int:
 
 # The link emulator's fixtures (`make_link`, `link_emulator`) for every test folder.
 from tests.linkemu.fixtures import link_emulator, make_link  # noqa: E402,F401
+
+# Every process a test starts is stopped when it ends; waits scale with the machine (tests/reaper.py).
+from tests.reaper import (  # noqa: E402,F401
+    _reap_test_processes,
+    pytest_collection_modifyitems,
+    pytest_report_header,
+    pytest_sessionfinish,
+    pytest_terminal_summary,
+    pytest_unconfigure,
+)

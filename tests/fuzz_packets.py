@@ -1,4 +1,4 @@
-"""Malformed command packets of every PROTOCOL.md class, each with the reason it must get."""
+"""Malformed command packets of every docs/protocol.md class, each with the reason it must get."""
 
 from __future__ import annotations
 

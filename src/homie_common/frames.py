@@ -1,4 +1,4 @@
-"""The video frame's attachment (PROTOCOL.md "Video frame"): a msgpack map beside the JPEG.
+"""The video frame's attachment (docs/protocol.md "Video frame"): a msgpack map beside the JPEG.
 
 Required: `seq` (per publisher, +1 per published frame, so a gap is a frame lost after
 encoding), `t_capture_ns`, `width`, `height`, `camera`. homie also sends per-stage wall

@@ -1,4 +1,4 @@
-"""Zenoh key expressions of PROTOCOL.md; every robot lives under its own prefix."""
+"""Zenoh key expressions of docs/protocol.md; every robot lives under its own prefix."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ _ID = re.compile(r"^[a-z0-9_-]+$")
 
 
 def check_id(kind: str, value: str) -> str:
-    """Refuse ids that would break a key expression (PROTOCOL.md: `[a-z0-9_-]+`)."""
+    """Refuse ids that would break a key expression (docs/protocol.md: `[a-z0-9_-]+`)."""
     if not _ID.match(value):
         raise ValueError(f"{kind} id {value!r} must match [a-z0-9_-]+")
     return value

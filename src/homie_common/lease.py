@@ -1,4 +1,4 @@
-"""Lease request and reply messages (PROTOCOL.md), msgpack on `homie/<robot>/lease`."""
+"""Lease request and reply messages (docs/protocol.md), msgpack on `homie/<robot>/lease`."""
 
 from __future__ import annotations
 
@@ -9,9 +9,13 @@ import msgpack
 
 from homie_common.wire import unpack_map
 
-# PROTOCOL.md's four, plus two homie additions a v1 robot answers with ok=False:
+# docs/protocol.md's four v1 ops, plus two homie additions a v1 robot answers with ok=False:
 # `engage` (the holder leaves damping) and `damp` (the holder asks for damping).
 OPS = ("acquire", "release", "transfer", "status", "engage", "damp")
+# A name is shown to operators and echoed in every state message: 64 characters is a
+# person's or a program's name, and keeps a 4 MiB "name" from growing each state 1000-fold.
+MAX_NAME = 64
+MAX_REQUEST_BYTES = 1024
 
 
 @dataclass
@@ -33,6 +37,8 @@ class LeaseRequest:
     @classmethod
     def from_bytes(cls, data: bytes) -> LeaseRequest:
         """Parse a request; raises ValueError with the reason on anything malformed."""
+        if len(data) > MAX_REQUEST_BYTES:
+            raise ValueError(f"lease request of {len(data)} bytes (at most {MAX_REQUEST_BYTES})")
         m = unpack_map(data, "lease request")
         op, sid = m.get("op"), m.get("source_id")
         if op not in OPS:
@@ -42,7 +48,13 @@ class LeaseRequest:
         to = m.get("to")
         if to is not None and (not isinstance(to, int) or not 0 <= to <= 0xFFFF):
             raise ValueError("to must be an integer in 0..65535")
-        return cls(op=op, source_id=sid, name=str(m.get("name", "")), to=to, auto=bool(m.get("auto", False)))
+        name = m.get("name", "")
+        if not isinstance(name, str) or len(name) > MAX_NAME:
+            raise ValueError(f"name must be a string of at most {MAX_NAME} characters")
+        auto = m.get("auto", False)
+        if not isinstance(auto, bool):
+            raise ValueError("auto must be true or false")
+        return cls(op=op, source_id=sid, name=name, to=to, auto=auto)
 
 
 @dataclass
@@ -67,14 +79,13 @@ class LeaseReply:
         m = unpack_map(data, "lease reply")
         if not isinstance(m.get("ok"), bool):
             raise ValueError("lease reply has no boolean 'ok'")
-        try:
-            epoch = int(m.get("epoch", 0))
-        except (TypeError, ValueError):
-            raise ValueError(f"lease reply epoch is not an integer: {m.get('epoch')!r}") from None
-        return cls(
-            ok=m["ok"],
-            holder=m.get("holder"),
-            epoch=epoch,
-            reason=m.get("reason"),
-            holder_name=m.get("holder_name"),
-        )
+        epoch, holder = m.get("epoch", 0), m.get("holder")
+        if not isinstance(epoch, int) or isinstance(epoch, bool) or not 0 <= epoch <= 0xFFFF:
+            raise ValueError(f"lease reply epoch is not a u16: {epoch!r}")
+        if holder is not None and (not isinstance(holder, int) or isinstance(holder, bool) or not 0 <= holder <= 0xFFFF):
+            raise ValueError(f"lease reply holder is not a source id: {holder!r}")
+        reason, holder_name = m.get("reason"), m.get("holder_name")
+        for what, v in (("reason", reason), ("holder_name", holder_name)):
+            if v is not None and not isinstance(v, str):
+                raise ValueError(f"lease reply {what} is not a string")
+        return cls(ok=m["ok"], holder=holder, epoch=epoch, reason=reason, holder_name=holder_name)

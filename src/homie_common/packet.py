@@ -1,7 +1,7 @@
-"""The 128-byte command packet of PROTOCOL.md v1: encode, and a decode that never raises.
+"""The 128-byte command packet of docs/protocol.md (v1): encode, and a decode that never raises.
 
 The layout is fixed by the wire contract, so it lives in one `struct.Struct` and one CRC;
-`decode` checks the reasons in the order PROTOCOL.md lists them and returns the first
+`decode` checks the reasons in the order docs/protocol.md lists them and returns the first
 that applies, so a counter per reason tells an operator exactly what arrives broken.
 """
 
@@ -80,7 +80,7 @@ class CommandPacket:
 
 
 def encode(p: CommandPacket) -> bytes:
-    """Pack a packet; raises ValueError for anything PROTOCOL.md would make the robot reject.
+    """Pack a packet; raises ValueError for anything docs/protocol.md has the robot reject.
 
     A sender must never emit a packet that is invalid by construction, so this is strict
     where `decode` is forgiving.
@@ -115,7 +115,7 @@ def encode(p: CommandPacket) -> bytes:
 
 
 def decode(data: bytes | bytearray | memoryview) -> CommandPacket | RejectReason:
-    """Return the packet, or the first reason (PROTOCOL.md order) it must be rejected.
+    """Return the packet, or the first reason (docs/protocol.md order) it must be rejected.
 
     Never raises, whatever the bytes: only length, magic, version, CRC, reserved flags and
     finiteness are judged here; sequence and lease need the receiver's state.

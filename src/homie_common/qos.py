@@ -1,4 +1,4 @@
-"""Publisher QoS presets of PROTOCOL.md, in one place so no process picks its own."""
+"""Publisher QoS presets of docs/protocol.md, in one place so no process picks its own."""
 
 from __future__ import annotations
 

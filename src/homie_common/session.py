@@ -1,7 +1,7 @@
 """The one way a homie program opens Zenoh: explicit endpoints, always closed.
 
 Zenoh 1.10 hangs on exit when a session with a callback subscriber is not closed
-(ZENOH.md §5), so programs get their session from `open_session` inside a `with` block
+(docs/networking.md §1), so programs get their session from `open_session` inside a `with` block
 and stop on SIGINT/SIGTERM through `ShutdownSignal`, never by dying mid-call.
 """
 
@@ -78,10 +78,14 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
         cfg.insert_json5("mode", '"peer"')
     if opts.config_file is None or opts.scouting:
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(opts.scouting))
-    if opts.connect:
-        cfg.insert_json5("connect/endpoints", json.dumps(opts.connect))
-    if opts.listen:
-        cfg.insert_json5("listen/endpoints", json.dumps(opts.listen))
+    for flag, endpoints in (("--connect", opts.connect), ("--listen", opts.listen)):
+        if not endpoints:
+            continue
+        try:
+            cfg.insert_json5(f"{flag[2:]}/endpoints", json.dumps(endpoints))
+        except zenoh.ZError as exc:  # the message names the bad endpoint and the form it must have
+            why = str(exc).split('msg: "', 1)[-1].split(" at /")[0].split('", location')[0]
+            raise SessionError(f"{flag} {' '.join(endpoints)}: {why}") from None
     return cfg
 
 

@@ -1,4 +1,4 @@
-"""The robot state message (PROTOCOL.md): a msgpack map, arrays as little-endian float32.
+"""The robot state message (docs/protocol.md): a msgpack map, arrays as little-endian float32.
 
 `RobotState` is the typed view both sides use; `to_bytes`/`from_bytes` are the only
 places that know the wire names.
@@ -15,7 +15,7 @@ import numpy as np
 from homie_common.wire import unpack_map
 
 STATE_VERSION = 1
-# PROTOCOL.md's modes plus homie's `home`, `engaging` and `engage_blocked` (supervisor.py).
+# docs/protocol.md's v1 modes plus homie's `home`, `engaging` and `engage_blocked` (supervisor.py).
 MODES = ("idle", "stand", "teleop", "auto", "hold", "damping", "estop", "fallen", "home", "engaging", "engage_blocked")
 _F32 = np.dtype("<f4")
 _I32 = np.dtype("<i4")
@@ -106,10 +106,16 @@ class RobotState:
 
     @classmethod
     def from_bytes(cls, data: bytes) -> RobotState:
-        """Parse a state message; raises ValueError on anything that is not one."""
+        """Parse a state message; raises ValueError on anything that is not one.
+
+        Every field is checked against the shape the robot sends before it is used, so a
+        forged or damaged message is one ValueError for the receiver to count, never a
+        KeyError or TypeError deep inside a status line or a web page.
+        """
         m = unpack_map(data, "state")
         if m.get("v") != STATE_VERSION:
             raise ValueError(f"not a v{STATE_VERSION} state message")
+        check_state_map(m)
         imu = m.get("imu") or {}
         lease = m.get("lease") or {}
         cmd = m.get("cmd")
@@ -140,6 +146,99 @@ class RobotState:
             ),
             loop=m.get("loop", {}),
         )
+
+
+MAX_TEXT = 1024  # reason, robot id, names: longer is not a state the robot sends
+MAX_ARRAY_BYTES = 4 * 1024  # q, dq, q_target: 4 bytes a joint
+MAX_SAMPLES_BYTES = 4 * 100_000  # a second of accepted packets at up to 100 kHz
+LATENCY_KEYS = ("p50_ns", "p99_ns", "max_ns")
+
+
+def _bad(what: str) -> ValueError:
+    return ValueError(f"state message: {what}")
+
+
+def _int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _text(m: dict, key: str, required: bool = False, limit: int = MAX_TEXT) -> None:
+    if key not in m:
+        if required:
+            raise _bad(f"no {key!r}")
+        return
+    if not isinstance(m[key], str) or len(m[key]) > limit:
+        raise _bad(f"{key!r} is not a string of at most {limit} characters")
+
+
+def _array(m: dict, key: str, limit: int = MAX_ARRAY_BYTES, itemsize: int = 4) -> None:
+    v = m.get(key)
+    if v is None:
+        return
+    if not isinstance(v, bytes) or len(v) > limit or len(v) % itemsize:
+        raise _bad(f"{key!r} is not a packed array of {itemsize}-byte values")
+
+
+def _counters(v: Any, depth: int = 0) -> None:
+    """Counters are nested maps of names to counts (or rates), three deep at most."""
+    if not isinstance(v, dict) or depth > 2 or len(v) > 256:
+        raise _bad("counters are not a map of names to numbers")
+    for k, x in v.items():
+        if not isinstance(k, str) or len(k) > 64:
+            raise _bad("a counter's name is not a short string")
+        if isinstance(x, dict):
+            _counters(x, depth + 1)
+        elif x is not None and not _num(x):
+            raise _bad(f"counter {k!r} is not a number")
+
+
+def check_state_map(m: dict) -> None:
+    """Raise ValueError unless `m` has the shape `RobotState.to_bytes` gives it."""
+    _text(m, "robot", required=True)
+    _text(m, "reason")
+    if m.get("mode") not in MODES:
+        raise _bad(f"unknown mode {str(m.get('mode'))[:40]!r}")
+    if not _int(m.get("t_ns")):
+        raise _bad("t_ns is not an integer")
+    if not _num(m.get("base_height", 0.0)):
+        raise _bad("base_height is not a number")
+    for key in ("q", "dq", "q_target", "loco", "base_vel", "engage_error"):
+        _array(m, key)
+    _array(m, "latency_samples_us", MAX_SAMPLES_BYTES)
+    names = m.get("joint_names")
+    if names is not None and (not isinstance(names, list) or len(names) > 256
+                              or not all(isinstance(n, str) and len(n) <= 64 for n in names)):
+        raise _bad("joint_names is not a list of short strings")
+    imu = m.get("imu") or {}
+    if not isinstance(imu, dict):
+        raise _bad("imu is not a map")
+    _array(imu, "quat")
+    _array(imu, "gyro")
+    cmd = m.get("cmd")
+    if cmd is not None and (not isinstance(cmd, dict) or not all(_int(cmd.get(k, 0)) for k in _ECHO_FIELDS)):
+        raise _bad("cmd is not a map of integer stamps")
+    lease = m.get("lease") or {}
+    if not isinstance(lease, dict):
+        raise _bad("lease is not a map")
+    holder = lease.get("holder")
+    if holder is not None and not (_int(holder) and 0 <= holder <= 0xFFFF):
+        raise _bad("lease holder is not a source id")
+    if not _int(lease.get("epoch", 0)):
+        raise _bad("lease epoch is not an integer")
+    _text(lease, "name", limit=64)
+    if not isinstance(lease.get("auto", False), bool):
+        raise _bad("lease auto is not true or false")
+    _counters(m.get("counters", {}))
+    _counters(m.get("loop", {}))
+    latency = m.get("latency", {})
+    if not isinstance(latency, dict) or not all(isinstance(k, str) and _int(v) for k, v in latency.items()):
+        raise _bad("latency is not a map of integers")
+    if latency.get("n") and not all(k in latency for k in LATENCY_KEYS):
+        raise _bad(f"latency with samples lacks {', '.join(LATENCY_KEYS)}")
 
 
 def rejections(counters: dict) -> int:

@@ -9,6 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
+# A latency is a difference of two clocks, one of them the sender's: any u64 the sender
+# writes must fit the ring, so it is held to the int64 range (a skewed clock shows as a
+# huge latency in the figures instead of an OverflowError on the receive thread).
+_I64 = np.iinfo(np.int64)
+
 
 class LatencyLog:
     """Latencies (ns) since the last `drain`, up to `capacity`; older ones are counted as lost."""
@@ -20,7 +25,7 @@ class LatencyLog:
         self.overwritten = 0
 
     def add(self, latency_ns: int) -> None:
-        self._lat[self._n % len(self._lat)] = latency_ns
+        self._lat[self._n % len(self._lat)] = min(max(latency_ns, _I64.min), _I64.max)
         self._n += 1
 
     def drain(self) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The cockpit's sender: one packet per tick from the input, while it holds the lease.
 
-`Cockpit` is also what the web page drives: take and release control, engage, e-stop
+`Driver` is also what the web page drives: take and release control, engage, e-stop
 are thread-safe calls; the sender loop owns timing and the publisher.
 """
 

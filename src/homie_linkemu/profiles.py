@@ -1,7 +1,7 @@
 """Link profiles: what one direction of the emulated Wi-Fi does to each packet.
 
 A profile is a plain frozen value so it can be swapped at run time in one assignment
-and shown on the command line; the presets name the links ZENOH.md §3.3 measured with.
+and shown on the command line; the presets name the links docs/networking.md §3.2 measured with.
 """
 
 from __future__ import annotations

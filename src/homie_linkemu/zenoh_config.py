@@ -2,7 +2,7 @@
 
 Two Zenoh sessions on one host negotiate shared memory and then pass payloads of
 3 KB and more through /dev/shm, which `ip netns exec` does not separate: large
-messages (video) would silently bypass the emulator (ZENOH.md §1.9, §3.3). Every
+messages (video) would silently bypass the emulator (docs/networking.md §3.6). Every
 session in a test through the emulator must run with
 `transport/shared_memory/enabled: false`; multicast scouting is off too, since
 homie uses explicit endpoints.

@@ -9,9 +9,11 @@ from typing import TYPE_CHECKING
 
 from homie_cli.commands import Subcommand, dispatch, program_parser
 from homie_cli.options import add_options, from_args
-from homie_common.keys import check_id
+from homie_common.keys import RobotKeys, check_id
 from homie_common.profiles import RobotProfile, load_profile
-from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_common.session import (
+    DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, build_config, open_session,
+)
 from homie_sim.assets import AssetError
 from homie_sim.scene import SCENES, get_scene
 from homie_robot.backends import BackendOptions, make_backend
@@ -83,6 +85,8 @@ def run(argv: list[str]) -> int:
         return 2
     try:
         robots = robot_ids(args, backend_name)
+        zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
+        build_config(zopts)  # a missing config file or a bad endpoint is said now, not after loading the model
         cfgs = [service_config(args, robot, backend_name) for robot in robots]
         cfg = cfgs[0]
         profile = load_profile(cfg.profile)
@@ -95,9 +99,13 @@ def run(argv: list[str]) -> int:
             backends = {r: world.view(r) for r in robots}
         else:
             backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}
-        zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
+        taken = [r for r in robots if already_alive(session, r)]
+        if taken:
+            session.close()
+            raise ValueError(f"robot {', '.join(taken)} is already running on this network "
+                             "(two services for one id would both answer for it): choose another --robot")
     except (AssetError, SessionError, ValueError, RuntimeError) as exc:
         print(f"homie-robot: error: {exc}", file=sys.stderr)
         return 2
@@ -124,6 +132,12 @@ def run(argv: list[str]) -> int:
             b.close()
     log.info("%s: stopped", ", ".join(robots))
     return 1 if failed else 0
+
+
+def already_alive(session, robot: str, timeout_s: float = 1.0) -> bool:
+    """True if a robot service with this id holds its liveliness token on the network now."""
+    key = RobotKeys(robot).alive("robot", robot)
+    return any(reply.ok is not None for reply in session.liveliness().get(key, timeout=timeout_s))
 
 
 def robot_ids(args: argparse.Namespace, backend: str) -> list[str]:

@@ -58,6 +58,7 @@ class Controller:
         self._zero_kp = np.zeros(len(profile.joints))
         self._motion: Blend | None = None
         self.locomotion = locomotion  # None: the legs hold the default pose (harness on)
+        self.nonfinite_targets = 0  # ticks whose targets held a NaN or inf, replaced by the measured q
 
     def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
         pr, sup, r = self.profile, self.supervisor, self.reading
@@ -93,6 +94,10 @@ class Controller:
             targets[legs.idx], kp[legs.idx], kd[legs.idx] = legs.q, legs.kp, legs.kd
         if mode == "damping":
             kp = self._zero_kp
+        finite = np.isfinite(targets)
+        if not finite.all():  # nothing non-finite reaches the motors, whoever computed it
+            self.nonfinite_targets += 1
+            targets = np.where(finite, targets, r.q)
         self.backend.set_targets(targets, kp, kd)
         if latest is not None and latest.t_applied_ns == 0 and sup.driving:
             latest.t_applied_ns = time.time_ns()

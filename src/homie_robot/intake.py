@@ -2,11 +2,12 @@
 
 Runs on the receive thread, once per packet. A rejected packet touches nothing but its
 counter; an accepted one replaces `latest`, which the control loop reads once per tick.
-Clamping is judged per packet here so `clamped` counts packets, as PROTOCOL.md says.
+Clamping is judged per packet here so `clamped` counts packets, as docs/protocol.md says.
 """
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from homie_common.profiles import RobotProfile
 from homie_common.stats import LatencyLog
 from homie_robot.lease import LeaseArbiter
 
+log = logging.getLogger("homie.robot")
 SEQ_MOD = 1 << 32
 SEQ_HALF = 1 << 31
 CLAMP_TOLERANCE = 1e-6  # rad, m, m/s: well above float32 rounding of values near 1
@@ -53,10 +55,11 @@ class IntakeCounters:
     # Of the stale_seq rejections, the byte-for-byte copies of the last accepted packet: a
     # cockpit sending each packet twice (--copies 2), not a replay or a reorder.
     repeats: int = 0
+    errors: int = 0  # packets the intake raised on (a bug), dropped; the first is logged
 
     def as_dict(self) -> dict:
         return {"accepted": self.accepted, "rejected": dict(self.rejected), "clamped": self.clamped,
-                "repeats": self.repeats}
+                "repeats": self.repeats, "errors": self.errors}
 
 
 class CommandIntake:
@@ -98,6 +101,14 @@ class CommandIntake:
             self.latency.add(t_recv_ns - p.t_send_ns)
             self.latest = self._clamp(p, t_recv_ns)
         return None
+
+    def count_error(self) -> None:
+        """A packet the intake raised on: counted, the first one logged with its traceback."""
+        with self._lock:
+            self.counters.errors += 1
+            first = self.counters.errors == 1
+        if first:
+            log.exception("a command packet made the intake raise; it and any like it are dropped and counted")
 
     def _reject(self, reason: RejectReason) -> RejectReason:
         self.counters.rejected[reason.value] += 1

@@ -14,6 +14,7 @@ import threading
 import time
 
 import msgpack
+import numpy as np
 import zenoh
 
 from homie_common import qos
@@ -76,15 +77,21 @@ class RobotService:
         self._rx.start()
 
     def _receive_loop(self) -> None:
+        """Every packet judged by the intake; nothing a packet holds may end this loop.
+
+        A packet that makes the intake raise (a bug: every field is range-checked) is
+        counted as `errors` and dropped, and the loop goes on; without accepted packets the
+        watchdog holds the robot as for a lost link.
+        """
         intake = self.intake
         try:
             for sample in self._cmd_sub:
-                intake.offer(sample.payload.to_bytes(), time.time_ns())
+                try:
+                    intake.offer(sample.payload.to_bytes(), time.time_ns())
+                except Exception:
+                    intake.count_error()
         except zenoh.ZError:
             pass  # the session closed: the subscriber's channel ends
-        except Exception:  # never let a receive bug die silently
-            log.exception("command receive loop failed")
-            self.shutdown.set()
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         instance = instance_of(str(sample.key_expr))
@@ -156,6 +163,9 @@ class RobotService:
         sup, lease = self.controller.supervisor, self.lease
         counters["watchdog_trips"] = sup.watchdog_trips
         counters["engage_blocks"] = sup.engage_blocks
+        loco = self.controller.locomotion
+        counters["policy_bad_outputs"] = loco.bad_outputs if loco is not None else 0
+        counters["nonfinite_targets"] = self.controller.nonfinite_targets
         counters["lease"] = vars(lease.counters).copy()
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
         samples_us = None
@@ -163,7 +173,7 @@ class RobotService:
             self._realtime.refresh()
             drained = self.intake.drain_latency()
             self._latency = summarize(drained)
-            samples_us = (drained // 1000).astype("<i4")
+            samples_us = np.clip(drained // 1000, -(2**31), 2**31 - 1).astype("<i4")  # a skewed clock saturates
         echo = None
         if latest is not None:
             p = latest.packet

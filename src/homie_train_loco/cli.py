@@ -12,7 +12,7 @@ from .trainer import Trainer
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-train-loco", description=__doc__)
-    p.add_argument("--config", help="training TOML: a file, or a shipped config by name (g1, g1_paper, tiny)")
+    p.add_argument("--config", help="training TOML: a file, or a shipped config by name (g1, g1_track, g1_paper, tiny)")
     p.add_argument("--resume", type=Path, metavar="STATE", help="state.pt to continue from (exactly)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's run.out_dir)")
     p.add_argument("--iterations", type=int, help="stop at this iteration count (default: the config's)")

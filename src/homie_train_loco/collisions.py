@@ -4,7 +4,7 @@ eval-loco scores policies on the Menagerie G1 with Dex3-1 hands, where every lin
 with every other but its parent. The feet-only model has no hands (0.53 kg less at each
 wrist) and lets the arms pass through the torso and the thighs, so a policy trained on it
 never feels a hand on a thigh or a knee on a knee. (They were not what made iteration 4 200
-fall more in eval-loco than in training: that was the simulator's target clip, README.)
+fall more in eval-loco than in training: that was the simulator's target clip, docs/research-log.md.)
 Both models share their body frames, so the Menagerie's collision meshes copy over as they
 are, each body pair as explicit `<pair>`s: the feet-only model's contact bits stay off, and
 MuJoCo tests only the listed pairs.

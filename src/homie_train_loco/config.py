@@ -24,7 +24,7 @@ class SimConfig:
     jacobian: str = "sparse"  # "sparse", "dense" or "auto"
     robot_profile: str = "g1"  # homie_common profile: joint names, limits, upper-body gains
     policy_profile: str = "homie_g1"  # observation layout, scales, leg gains, default pose
-    # Not in the paper (train/collisions.py): the Dex3-1 hands' mass at the wrists, and the
+    # Not in the paper (collisions.py): the Dex3-1 hands' mass at the wrists, and the
     # self-collisions of the Menagerie G1 that eval-loco scores on. Off: the feet-only model.
     dex3_hands: bool = False
     self_collisions: bool = False
@@ -39,7 +39,7 @@ class EnvConfig:
     init_joint_scale: tuple[float, float] = (0.8, 1.2)
     init_joint_offset: float = 0.1
     init_base_vel: float = 0.5
-    # Command mix (LOCO.md): a third squat at zero velocity, a sixth stand, half walk.
+    # Command mix (docs/training.md): a third squat at zero velocity, a sixth stand, half walk.
     squat_fraction: float = 1 / 3
     stand_fraction: float = 1 / 6
     vx: tuple[float, float] = (-0.8, 1.2)
@@ -120,7 +120,7 @@ class RandomizationConfig:
     hand_payload: tuple[float, float] = (-0.1, 0.6)  # the paper's -0.1..0.3, widened: Dex3 hands add 0.5 kg
     push_every_s: float = 4.0
     push_vel: float = 0.5
-    # observation noise, in the observation's scaled units (LOCO.md)
+    # observation noise, in the observation's scaled units (docs/training.md)
     noise_ang_vel: float = 0.25
     noise_gravity: float = 0.05
     noise_dof_pos: float = 0.02

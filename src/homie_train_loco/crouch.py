@@ -5,8 +5,8 @@ holding one pays. Our run never did: height tracking stayed at 0.78 of its maxim
 2 M to 32 M env steps, although our reward pays HOMIE's own squat better than our policy's
 half-bent stand (0.115 vs 0.079 per step at a 0.3 m command). Starting a share of the
 episodes as squats, already crouched at the commanded height (reference state
-initialisation), shows the value function those states. Alone it was not enough (README);
-with the squat reference (loco/reference.py) the same crouch is also the leg target.
+initialisation), shows the value function those states. Alone it was not enough (docs/research-log.md);
+with the squat reference (homie_robot/loco/reference.py) the same crouch is also the leg target.
 
 A crouch blends the legs' pitch joints from the default pose (s = 0) toward the deep squat
 that HOMIE's checkpoint holds at a 0.28 m command (s = 1), tilts the pelvis so the soles

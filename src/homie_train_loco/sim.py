@@ -1,7 +1,7 @@
 """The training model: the feet-only-collision G1, prepared for fast batched stepping.
 
 Visual meshes are dropped (only the foot boxes collide, so they cost memory for nothing),
-joint damping is removed (LOCO.md: the model blows up at dt 0.005 otherwise), and sensors
+joint damping is removed (docs/training.md: the model blows up at dt 0.005 otherwise), and sensors
 for what the rewards need are added: foot and knee positions, foot velocities, foot-floor
 contact forces. `ModelPool` holds the domain-randomized copies the envs share.
 """

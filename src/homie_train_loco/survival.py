@@ -6,7 +6,7 @@ Why: eval-loco plays its 20 s episodes one at a time on the Menagerie G1 (about 
 here); the training env runs hundreds at once, in about a minute. Without randomization,
 pushes, observation noise or crouched starts, and with the curriculum held at one ratio,
 it separates what the arms' range costs from everything else. It showed that iteration
-3 800 fell mostly at ratio 1, above the 0.9 where its curriculum had stalled (README).
+3 800 fell mostly at ratio 1, above the 0.9 where its curriculum had stalled (docs/research-log.md).
 """
 
 from __future__ import annotations

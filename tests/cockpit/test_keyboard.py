@@ -9,10 +9,11 @@ import pytest
 
 from homie_drive.frame import InputError
 from homie_cockpit.inputs.keyboard import KeyboardInput
+from tests.timing import scaled
 
 
 def wait_for(cond, timeout=2.0):
-    end = time.monotonic() + timeout
+    end = time.monotonic() + scaled(timeout)
     while time.monotonic() < end:
         if cond():
             return True

@@ -1,4 +1,4 @@
-"""The command packet codec against PROTOCOL.md v1."""
+"""The command packet codec against docs/protocol.md (v1)."""
 
 import math
 import struct

@@ -1,4 +1,4 @@
-"""The G1 profile agrees with the MuJoCo Menagerie model and LOCO.md."""
+"""The G1 profile agrees with the MuJoCo Menagerie model and docs/locomotion.md."""
 
 import dataclasses
 

@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+from tests.timing import scaled
+
 CHILD = r"""
 import os, threading, time
 from homie_common.realtime import RealtimePromoter, current_thread_id
@@ -20,7 +22,7 @@ print(p.enabled, main == os.SCHED_OTHER, other == os.SCHED_FIFO, p.promoted)
 
 
 def test_promotes_other_threads_or_reports_no_permission():
-    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=30, check=True)
+    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, timeout=scaled(30), check=True)
     enabled, main_normal, other_fifo, promoted = out.stdout.split()
     assert main_normal == "True"  # the excluded (control) thread is never touched
     if enabled == "True":
@@ -60,7 +62,7 @@ print(p.enabled, policy["loop_b"] == os.SCHED_OTHER, policy["comm"] == os.SCHED_
 
 def test_one_robots_promoter_leaves_another_robots_control_loop_alone():
     """Two robot services in one process (a shared world): neither promotes the other's physics loop."""
-    out = subprocess.run([sys.executable, "-c", CHILD_TWO_LOOPS], capture_output=True, text=True, timeout=30, check=True)
+    out = subprocess.run([sys.executable, "-c", CHILD_TWO_LOOPS], capture_output=True, text=True, timeout=scaled(30), check=True)
     enabled, loop_b_normal, comm_fifo = out.stdout.split()
     assert loop_b_normal == "True"
     assert comm_fifo == ("True" if enabled == "True" else "False")

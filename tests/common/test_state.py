@@ -15,7 +15,7 @@ def test_state_round_trip():
         q=np.array([0.1, 0.2]), dq=np.array([1.0, -1.0]), q_target=np.array([0.0, 0.5]),
         imu_quat=np.array([1.0, 0, 0, 0]), imu_gyro=np.array([0.1, 0.2, 0.3]), base_height=0.75,
         cmd=CommandEcho(5, 7, 100, 200), lease_holder=7, lease_epoch=3,
-        counters={"accepted": 5, "rejected": {"crc": 1}}, latency={"n": 2},
+        counters={"accepted": 5, "rejected": {"crc": 1}}, latency={"n": 2, "p50_ns": 150_000, "p99_ns": 230_000, "max_ns": 230_000},
         latency_samples_us=np.array([150, 230], dtype=np.int32),
     )
     r = RobotState.from_bytes(s.to_bytes())

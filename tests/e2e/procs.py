@@ -1,4 +1,8 @@
-"""Real homie processes for end-to-end tests, and a state recorder on its own Zenoh session."""
+"""Real homie processes for end-to-end tests, and a state recorder on its own Zenoh session.
+
+Processes go through tests/reaper.py (stopped with their group when the test ends, however it
+ends) and every wait here is scaled for the machine (tests/timing.py).
+"""
 
 from __future__ import annotations
 
@@ -17,6 +21,8 @@ from homie_common.keys import RobotKeys
 from homie_common.profiles import load_profile
 from homie_common.session import ZenohOptions, open_session
 from homie_common.state import RobotState
+from tests import reaper
+from tests.timing import scaled
 
 BIN = Path(sys.executable).parent
 _G1 = load_profile("g1")
@@ -32,33 +38,34 @@ def console_script(name: str) -> str:
 
 
 class Proc:
-    """A subprocess whose output goes to a log file the test can show on failure."""
+    """A subprocess whose output goes to a log file the test can show on failure; tracked by the reaper."""
 
     def __init__(self, args: list[str], log: Path) -> None:
         self.args = args
         self.log_path = log
         self._log = open(log, "wb")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
-        self.p = subprocess.Popen(args, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+        self.p = reaper.spawn(args, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
 
     def output(self) -> str:
         self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def terminate_and_time(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> float:
-        """Send `sig`, return seconds until exit (raises if it does not exit in `timeout`)."""
+        """Send `sig`, return seconds until exit (raises if it does not exit in scaled `timeout`).
+
+        Tests only check that it exits (and how); bench/bench_reaction.py reports how fast."""
         t = time.monotonic()
         self.p.send_signal(sig)
-        self.p.wait(timeout=timeout)
+        self.p.wait(timeout=scaled(timeout))
         return time.monotonic() - t
 
     def wait(self, timeout: float) -> int:
-        return self.p.wait(timeout=timeout)
+        return self.p.wait(timeout=scaled(timeout))
 
     def stop(self) -> None:
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait()
+        """SIGTERM, then SIGKILL after a grace period, to the process and its group."""
+        reaper.stop([self.p])
         self._log.close()
 
 
@@ -84,6 +91,7 @@ class StateRecorder:
         self.joint_names: list[str] | None = None
         self._lock = threading.Lock()
         self._sub = self.session.declare_subscriber(RobotKeys(robot_id).state, self._on_state)
+        reaper.closer(self.close)  # also closed if the test fails before its own close()
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         s = RobotState.from_bytes(sample.payload.to_bytes())
@@ -103,18 +111,19 @@ class StateRecorder:
     def arm_pose(self) -> str:
         """The robot's measured arms as a script's `left_arm=... right_arm=...`: a script that
         starts there passes the engage gate wherever hold or home left the arms."""
-        end = time.monotonic() + 3.0  # the robot names its joints once a second
+        end = time.monotonic() + scaled(3.0)  # the robot names its joints once a second
         while (self.latest() is None or self.joint_names is None) and time.monotonic() < end:
             time.sleep(0.05)
         state, names = self.latest(), self.joint_names
         if state is None or names is None:
-            raise AssertionError("no state with joint names in 3 s")
+            raise AssertionError(f"no state with joint names in {scaled(3.0):.1f} s")
         q = np.asarray(state.q)
         side = [",".join(f"{q[names.index(n)]:.4f}" for n in ARM_JOINTS[s]) for s in ("left", "right")]
         return f"left_arm={side[0]} right_arm={side[1]}"
 
     def wait_ready(self, proc: "Proc", timeout: float = 30.0) -> RobotState:
         """The first state from `proc`'s robot; fails at once, with its output, if it exits."""
+        timeout = scaled(timeout)
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             s = self.latest()
@@ -126,7 +135,8 @@ class StateRecorder:
         raise AssertionError(f"robot published no state within {timeout:g} s:\n{proc.output()}")
 
     def wait_for(self, cond, timeout: float) -> RobotState | None:
-        end = time.monotonic() + timeout
+        """The first latest state that meets `cond` within scaled `timeout`, else None."""
+        end = time.monotonic() + scaled(timeout)
         while time.monotonic() < end:
             s = self.latest()
             if s is not None and cond(s):

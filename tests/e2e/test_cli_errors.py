@@ -9,12 +9,13 @@ import sys
 import pytest
 
 from tests.e2e.procs import console_script
+from tests.timing import scaled
 
 pytestmark = pytest.mark.e2e
 
 
 def run(args, timeout=30, **kw):
-    return subprocess.run(args, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL, **kw)
+    return subprocess.run(args, capture_output=True, text=True, timeout=scaled(timeout), stdin=subprocess.DEVNULL, **kw)
 
 
 def test_missing_g1_asset_package_names_the_install_command():
@@ -75,3 +76,14 @@ def test_no_robot_answering(port, tmp_path):
 def test_bad_robot_id():
     r = run([console_script("homie-robot"), "--sim", "--robot", "G1/A"])
     assert r.returncode == 2 and "must match [a-z0-9_-]+" in r.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--zenoh-config", "/nonexistent/robot.json5"], "no such file"),
+    (["--connect", "nonsense"], "--connect nonsense: Endpoints must be of the form"),
+])
+def test_network_options_are_checked_before_the_model_loads(args, message):
+    """One line, no traceback, and before the 30-50 s that loading the simulator and π_loco can take."""
+    r = run([console_script("homie-robot"), "--sim", *args])
+    assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "loaded" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -65,8 +65,9 @@ def test_malformed_stream_rejected_by_reason_while_valid_stream_drives(tmp_path,
         assert during.mode == "teleop" and during.counters["watchdog_trips"] == 0, (during.mode, during.reason)
         err = np.abs(during.q[g1.arm_idx] - arms).max()
         assert err < 0.08, f"arm tracking error {err:.3f} rad"
-        time.sleep(0.3)
-        final = rec.latest()
+        # The robot has counted everything sent (or, if some never arrive, the checks below say so).
+        final = rec.wait_for(lambda s: s.counters["accepted"] + sum(s.counters["rejected"].values())
+                             >= valid + N_MALFORMED, timeout=3.0) or rec.latest()
         c = final.counters
         assert sum(expected.values()) == N_MALFORMED and len(expected) == 8
         assert c["accepted"] <= valid  # not one malformed packet accepted

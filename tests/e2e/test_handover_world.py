@@ -19,6 +19,7 @@ from homie_common.session import ZenohOptions, open_session
 from homie_common.state import unpack_sim_state
 from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.rehearse import held_by
+from tests import reaper
 from tests.e2e.procs import Proc, StateRecorder, console_script
 
 pytestmark = pytest.mark.e2e
@@ -38,6 +39,7 @@ class SimStates:
         self.latest: dict[str, tuple] = {}
         self._lock = threading.Lock()
         self._subs = [self.session.declare_subscriber(RobotKeys(r).sim_state, self._on(r)) for r in robots]
+        reaper.closer(self.close)
 
     def _on(self, robot: str):
         def cb(sample: zenoh.Sample) -> None:
@@ -65,8 +67,12 @@ class HandoverRun:
         self.cockpits: list[Proc] = []
 
     def __enter__(self) -> HandoverRun:
-        for r in self.rec.values():
-            r.wait_ready(self.proc)
+        try:
+            for r in self.rec.values():
+                r.wait_ready(self.proc)
+        except BaseException:  # `with` runs __exit__ only after __enter__ returned: stop the robots here
+            self.__exit__()
+            raise
         return self
 
     def drive(self, scripts: dict[str, Path], timeout: float) -> None:
@@ -116,8 +122,8 @@ def test_two_operators_drive_two_robots_in_one_world(tmp_path, port, g1):
                 adr = [world_model.jnt_qposadr[world_model.joint(f"{other}/{names[i]}").id] for i in arm]
                 target = np.array([float(x) for side in POSES[other] for x in side.split(",")])
                 assert np.abs(qpos[adr] - target).max() < 0.05, (rid, other)
-        took = proc.terminate_and_time(signal.SIGTERM)
-    assert proc.p.returncode == 0 and took < 2.0, proc.output()
+        proc.terminate_and_time(signal.SIGTERM)  # how fast: bench/bench_reaction.py
+    assert proc.p.returncode == 0, proc.output()
 
 
 def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1):

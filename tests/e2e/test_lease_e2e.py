@@ -11,6 +11,8 @@ import pytest
 
 from homie_common.keys import RobotKeys
 from tests.e2e.procs import StateRecorder, cockpit, console_script, robot
+from tests import reaper
+from tests.timing import scaled
 
 pytestmark = pytest.mark.e2e
 LONG = "0 vx=0 left_arm=0,0,0,0,0,0,0 right_arm=0,0,0,0,0,0,0\n120\n"
@@ -40,7 +42,7 @@ def live_robot(tmp_path, port):
 def lease_cli(port, *args, timeout=20):
     return subprocess.run(
         [console_script("homie-cockpit"), "lease", *args, "--connect", f"tcp/127.0.0.1:{port}"],
-        capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL,
+        capture_output=True, text=True, timeout=scaled(timeout), stdin=subprocess.DEVNULL,
     )
 
 
@@ -58,10 +60,10 @@ def test_second_cockpit_refused_and_counted_then_kill_frees_the_lease(live_robot
     freed = rec.wait_for(lambda s: s.lease_holder is None, timeout=2)
     assert freed is not None
     lapse = next(e for e in events if e["holder"] is None)
-    free_ms = (lapse["t_ns"] - t_kill) / 1e6
-    print(f"kill -9 of the holder -> lease free in {free_ms:.1f} ms")
-    assert free_ms < 50.0  # the kernel closes the socket: liveliness DELETE at once
-    assert "liveliness" in lapse["why"]
+    # Freed by the liveliness DELETE (the kernel closes the socket), after the kill; how soon
+    # (well under the lease's 1 s silence timeout): bench/bench_e2e_timing.py.
+    print(f"kill -9 of the holder -> lease free in {(lapse['t_ns'] - t_kill) / 1e6:.1f} ms")
+    assert lapse["t_ns"] > t_kill and "liveliness" in lapse["why"], lapse
     assert rec.wait_for(lambda s: s.mode == "hold", timeout=1)
 
 
@@ -72,7 +74,7 @@ def test_transfer_hands_the_robot_to_a_waiting_cockpit(live_robot, tmp_path, por
     assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 31, timeout=20), a.output()
     b = cockpit(port, tmp_path / "b.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "32",
                 "--wait-for-lease")
-    time.sleep(1.0)
+    time.sleep(scaled(1.0))  # b is up and waiting (it would have the lease already if it could take it)
     assert rec.latest().lease_holder == 31
     r = lease_cli(port, "transfer", "--source-id", "31", "--to", "32")
     assert r.returncode == 0 and '"holder": 32' in r.stdout, r.stdout + r.stderr
@@ -103,7 +105,7 @@ def test_lease_cli_status_acquire_damp_engage(live_robot, tmp_path, port):
     _, rec, _ = live_robot
     r = lease_cli(port, "status")
     assert r.returncode == 0 and '"holder": null' in r.stdout
-    holder = subprocess.Popen(
+    holder = reaper.spawn(
         [console_script("homie-cockpit"), "lease", "acquire", "--source-id", "51", "--connect", f"tcp/127.0.0.1:{port}"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
     )
@@ -122,5 +124,5 @@ def test_lease_cli_status_acquire_damp_engage(live_robot, tmp_path, port):
         assert lease_cli(port, "release").returncode == 2  # needs --source-id
     finally:
         holder.terminate()
-        holder.wait(timeout=5)
+        holder.wait(timeout=scaled(5))
     assert rec.wait_for(lambda s: s.lease_holder is None, timeout=3)

@@ -16,6 +16,7 @@ from homie_common.keys import RobotKeys  # noqa: E402
 from homie_common.packet import ALL_VALID, CommandPacket, encode  # noqa: E402
 from homie_common.session import SessionError  # noqa: E402
 from tests.e2e.procs import Proc, StateRecorder, console_script  # noqa: E402
+from tests.timing import scaled
 
 pytestmark = pytest.mark.e2e
 DEPLOY = Path(__file__).parents[2] / "deploy" / "zenoh"
@@ -44,7 +45,7 @@ def certs(tmp_path):
 
 def watcher(robot: Proc, port: int, cfg: Path) -> StateRecorder:
     """A client session opens only once the robot listens: retry while it starts."""
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + scaled(30)
     while True:
         try:
             return StateRecorder(port, config_file=cfg)
@@ -111,7 +112,7 @@ def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, po
         for _ in range(50):
             pub.put(packet)
             time.sleep(0.005)
-        time.sleep(0.5)
+        time.sleep(scaled(0.5))  # long enough for them to have arrived, were they let through
         c = rec.latest().counters
         assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0  # dropped before validation
         good = localize("cockpit-mtls.json5", tmp_path / "good.json5", port, certs)

@@ -7,6 +7,7 @@ import subprocess
 import pytest
 
 from tests.e2e.procs import Proc, StateRecorder, console_script
+from tests.timing import scaled
 
 pytestmark = pytest.mark.e2e
 
@@ -33,6 +34,6 @@ def test_bad_config_file(tmp_path, text, message):
         cfg.write_text(text)
     r = subprocess.run(
         [console_script("homie-robot"), "--sim", "--zenoh-config", str(cfg)],
-        capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL,
+        capture_output=True, text=True, timeout=scaled(30), stdin=subprocess.DEVNULL,
     )
     assert r.returncode == 2 and message in r.stderr and str(cfg) in r.stderr

@@ -1,4 +1,7 @@
-"""Drive udp_probe.py inside the emulator's namespaces and hand back its JSON."""
+"""Drive udp_probe.py inside the emulator's namespaces and hand back its JSON.
+
+Every probe process is tracked by tests/reaper.py; the waits (ping's wait for late replies,
+the sink's idle time, the timeouts) are scaled for the machine."""
 
 from __future__ import annotations
 
@@ -10,6 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from homie_linkemu import LinkNames, netns
+from tests import reaper
+from tests.timing import scaled
 
 SCRIPT = str(Path(__file__).with_name("udp_probe.py"))
 PORT = 9500
@@ -24,7 +29,8 @@ class Attached:
         self._procs: list[subprocess.Popen[str]] = []
 
     def run_in(self, ns: str, argv: list[str], **popen_kw: Any) -> subprocess.Popen[str]:
-        proc = subprocess.Popen(netns.exec_argv(self.names.ns(ns), argv), **popen_kw)
+        popen_kw.pop("start_new_session", None)
+        proc = reaper.spawn(netns.exec_argv(self.names.ns(ns), argv), **popen_kw)
         self._procs.append(proc)
         return proc
 
@@ -42,9 +48,14 @@ def _argv(mode: str, *args: object) -> list[str]:
     return [sys.executable, SCRIPT, mode, *map(str, args)]
 
 
+def _run_in(link: Link, ns: str, argv: list[str], **popen_kw: Any) -> subprocess.Popen[str]:
+    """`link.run_in`, in a session of its own and tracked, whoever owns the link."""
+    return reaper.track(link.run_in(ns, argv, start_new_session=True, **popen_kw))
+
+
 def start_server(link: Link, ns: str, mode: str, *args: object) -> subprocess.Popen[str]:
     """Start echo/sink in `ns` and wait until it has bound its socket."""
-    proc = link.run_in(ns, _argv(mode, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _run_in(link, ns, _argv(mode, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline() if proc.stdout else ""
     if line.strip() != "ready":
         proc.kill()
@@ -53,14 +64,14 @@ def start_server(link: Link, ns: str, mode: str, *args: object) -> subprocess.Po
 
 
 def finish(proc: subprocess.Popen[str], timeout: float = 20) -> dict[str, Any]:
-    out, err = proc.communicate(timeout=timeout)
+    out, err = proc.communicate(timeout=scaled(timeout))
     if proc.returncode != 0:
         raise RuntimeError(f"probe failed (rc {proc.returncode}): {err}")
     return json.loads(out)
 
 
 def run_client(link: Link, ns: str, mode: str, *args: object, timeout: float = 30) -> dict[str, Any]:
-    proc = link.run_in(ns, _argv(mode, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = _run_in(link, ns, _argv(mode, *args), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return finish(proc, timeout)
 
 
@@ -71,13 +82,13 @@ def echo_server(link: Link, ns: str = "robot", port: int = PORT) -> subprocess.P
 def ping(link: Link, count: int, interval: float, *, frm: str = "cockpit", to: str = "robot",
          port: int = PORT, size: int = 64, wait: float = 0.5) -> dict[str, Any]:
     return run_client(link, frm, "ping", "--to", f"{link.names.addr(to)}:{port}", "--count", count,
-                      "--interval", interval, "--size", size, "--wait", wait)
+                      "--interval", interval, "--size", size, "--wait", scaled(wait))
 
 
 def one_way(link: Link, count: int, interval: float, *, frm: str = "cockpit", to: str = "robot",
             port: int = PORT + 1, size: int = 64, idle: float = 0.5) -> dict[str, Any]:
     """blast from `frm`, sink in `to`: the sink's record of what arrived."""
-    sink = start_server(link, to, "sink", "--bind", f"{link.names.addr(to)}:{port}", "--idle", idle)
+    sink = start_server(link, to, "sink", "--bind", f"{link.names.addr(to)}:{port}", "--idle", scaled(idle))
     try:
         run_client(link, frm, "blast", "--to", f"{link.names.addr(to)}:{port}", "--count", count,
                    "--interval", interval, "--size", size)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from tests.e2e.procs import Proc, StateRecorder, cockpit, console_script, robot
+from tests.timing import scaled
 
 pytestmark = pytest.mark.e2e
 ZERO = "0,0,0,0,0,0,0"
@@ -29,7 +30,7 @@ def demo(port, tmp_path, k, out, states):
     rec = Proc([console_script("homie-record"), "--connect", f"tcp/127.0.0.1:{port}", "--out", str(out),
                 "--task", "reach", "--episodes", "1", "--min-frames", "5", "--duration", "60"],
                tmp_path / f"record{k}.log")
-    time.sleep(1.0)
+    time.sleep(scaled(1.0))  # the recorder is up and listening
     run_script(port, tmp_path, f"demo{k}",
                f"0 {states.arm_pose()}\n1.5 left_arm={REACH[0]} right_arm={REACH[1]}\n4.0\n")
     assert rec.wait(timeout=20) == 0, rec.output()

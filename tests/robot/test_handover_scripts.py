@@ -13,6 +13,7 @@ from homie_drive.script import ScriptInput, parse_script
 from homie_sim.scene import HANDOVER, ContactConfig, SceneConfig, build_spec
 from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.rehearse import held_by, rehearse
+from tests.timing import scaled
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ROOT / "src" / "homie_drive" / "scripts"
@@ -85,7 +86,7 @@ def test_bad_contact_settings_are_refused(g1, contact, message):
 def test_the_generator_writes_scripts_that_hand_over(tmp_path):
     """examples/make_handover.py solves the poses, writes both scripts and rehearses them."""
     run = subprocess.run([sys.executable, str(ROOT / "examples" / "make_handover.py"), "--out", str(tmp_path)],
-                         check=False, capture_output=True, text=True, timeout=300)
+                         check=False, capture_output=True, text=True, timeout=scaled(300))
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.count("handed over") == 3 and "NOT" not in run.stdout
     for name in ("handover_a.txt", "handover_b.txt"):

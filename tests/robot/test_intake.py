@@ -44,7 +44,7 @@ def test_accepts_in_order_and_rejects_duplicates_replays_reorders(g1):
 
 
 def test_identical_copy_is_a_repeat_but_an_altered_one_is_not(g1):
-    """--copies 2 sends each packet twice: the copy is stale_seq (as PROTOCOL.md says) and also
+    """--copies 2 sends each packet twice: the copy is stale_seq (as docs/protocol.md says) and also
     counted as a repeat; a different packet reusing the seq is only stale_seq."""
     intake, _ = holder_intake(g1)
     first = pkt(20)

@@ -1,4 +1,4 @@
-"""The released HOMIE G1 checkpoint on our MuJoCo G1 (LOCO.md's measured behaviour).
+"""The released HOMIE G1 checkpoint on our MuJoCo G1 (the behaviour docs/locomotion.md states).
 
 Test data only (CC BY-NC-SA, `../shared/third_party/homie/`): on a machine without it
 these tests skip, saying so; the runner itself is covered by tests that need no weights.
@@ -67,7 +67,7 @@ def test_the_squat_sweep_reports_the_heights_and_knees_it_reached(rig):
     stand, low = squat_sweep(*rig, [0.74, 0.34], hold_s=5.0)
     assert stand.survived and low.survived
     assert stand.reached == pytest.approx(0.74, abs=0.02) and low.reached == pytest.approx(0.34, abs=0.02)
-    assert low.knee > stand.knee + 1.0  # LOCO.md: HOMIE folds its knees to squat (2.4 rad at 0.34 m)
+    assert low.knee > stand.knee + 1.0  # docs/locomotion.md: HOMIE folds its knees to squat (2.4 rad at 0.34 m)
 
 
 def test_eval_loco_writes_the_squat_sweep_into_its_json(tmp_path):

@@ -96,3 +96,51 @@ def test_curriculum_fraction_stays_in_unit_interval_and_widens_with_ratio():
     low, full = curriculum_fraction(u, 0.0), curriculum_fraction(u, 1.0)
     assert 0 <= low.min() and low.max() <= 1 and 0 <= full.min() and full.max() <= 1
     assert low.mean() < 0.06 and 0.45 < full.mean() < 0.55
+
+
+class NaNAfter:
+    """A policy that goes bad: 0.1 for its first two steps, then NaN."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, obs):
+        self.calls += 1
+        return np.full(12, 0.1 if self.calls <= 2 else np.nan, dtype=np.float32)
+
+
+def test_a_policy_that_outputs_nan_holds_its_last_finite_action_and_is_counted(g1):
+    from homie_robot.controller import Controller
+    from homie_robot.intake import CommandIntake
+    from homie_robot.lease import LeaseArbiter
+    from homie_robot.supervisor import SafetyConfig
+
+    runner = LocoRunner(NaNAfter(), load_policy_profile("homie_g1"), g1)
+    backend = MujocoBackend(g1, harness=True)
+    lease = LeaseArbiter()
+    ctl = Controller(g1, backend, CommandIntake(g1, lease), lease, SafetyConfig(), 50.0, 3.0, 10.0, runner)
+    for i in range(20):
+        ctl.tick(i * 20_000_000)
+        assert np.isfinite(backend.data.ctrl).all()  # nothing non-finite reached MuJoCo's controls
+    assert runner.bad_outputs == 18  # every step after the second
+    np.testing.assert_allclose(runner.last_raw, 0.1)  # the last finite action, held
+    assert ctl.nonfinite_targets == 0  # the runner caught it before the controller had to
+
+
+def test_the_controller_replaces_any_nonfinite_target_by_the_measured_pose(g1):
+    from homie_robot.controller import Controller
+    from homie_robot.intake import CommandIntake
+    from homie_robot.lease import LeaseArbiter
+    from homie_robot.supervisor import SafetyConfig
+
+    class Broken:
+        def step(self, r, command):
+            legs = LocoRunner(lambda obs: np.zeros(12, np.float32), load_policy_profile("homie_g1"), g1).step(r, command)
+            legs.q[0] = np.inf
+            return legs
+
+    backend = MujocoBackend(g1, harness=True)
+    lease = LeaseArbiter()
+    ctl = Controller(g1, backend, CommandIntake(g1, lease), lease, SafetyConfig(), 50.0, 3.0, 10.0, Broken())
+    ctl.tick(0)
+    assert ctl.nonfinite_targets == 1 and np.isfinite(backend.data.ctrl).all()

@@ -12,6 +12,7 @@ import pytest
 from homie_sim.scene import HANDOVER, build_spec, get_scene
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.backends.shared_world import SharedWorld, WorldClosed
+from tests.timing import scaled
 
 DT = 0.02
 ROBOTS = ["g1a", "g1b"]
@@ -19,7 +20,7 @@ ROBOTS = ["g1a", "g1b"]
 
 @pytest.fixture()
 def world(g1):
-    w = SharedWorld(g1, HANDOVER, ROBOTS)
+    w = SharedWorld(g1, HANDOVER, ROBOTS, stall_timeout_s=scaled(2.0))  # a busy machine may stall a thread that long
     yield w
     w.close()
 
@@ -145,11 +146,12 @@ def test_views_stepping_from_their_own_threads_advance_the_world_together(world,
             v.set_targets(g1.default_pose, g1.kp, g1.kd)
             v.step(DT)
 
-    threads = [threading.Thread(target=loop, args=(v,)) for v in views]
+    threads = [threading.Thread(target=loop, args=(v,), daemon=True) for v in views]  # daemon: a hang cannot block exit
     for t in threads:
         t.start()
     for t in threads:
-        t.join(timeout=30)
+        t.join(timeout=scaled(30))
+    assert not any(t.is_alive() for t in threads)
     assert world.advances == 20  # once per period, not once per robot
     assert views[0].read().sim_time == pytest.approx(20 * DT)
     assert views[1].read().sim_time == views[0].read().sim_time
@@ -171,10 +173,10 @@ def test_closing_the_world_releases_a_robot_waiting_to_step(world):
         except BaseException as exc:  # noqa: BLE001 - the test inspects it
             errors.append(exc)
 
-    t = threading.Thread(target=wait_for_step)
+    t = threading.Thread(target=wait_for_step, daemon=True)
     t.start()
     t.join(timeout=0.2)
     assert t.is_alive()  # waiting for g1b
     world.close()
-    t.join(timeout=2)
+    t.join(timeout=scaled(2))
     assert not t.is_alive() and len(errors) == 1 and isinstance(errors[0], WorldClosed)

@@ -56,13 +56,13 @@ def test_it_stands_then_squats_to_0_44_and_rises_without_the_harness(rig):
     t, h = np.array(r.trace["t"]), np.array(r.trace["h"])
     assert r.survived, r.summary()
     assert np.abs(h[(t >= 2) & (t < 4)] - 0.74).mean() <= 0.04
-    assert np.abs(h[(t >= 8) & (t < 10)] - 0.44).mean() <= 0.08  # LOCO.md: HOMIE's reaches 0.441
+    assert np.abs(h[(t >= 8) & (t < 10)] - 0.44).mean() <= 0.08  # docs/locomotion.md: HOMIE's reaches 0.441
     assert np.abs(h[t >= 14] - 0.74).mean() <= 0.04
 
 
 def test_it_walks_forward_when_asked_for_0_8(rig):
     # Iteration 4 950 walks 0.37 m/s at a 0.8 command, 0.62 at 1.2, 0.13 at 0.5 and not at
-    # all at 0.4 (README: slow walking is missing). HOMIE's checkpoint walks 0.77 at 0.8.
+    # all at 0.4 (docs/locomotion.md: slow walking is missing). HOMIE's checkpoint walks 0.77 at 0.8.
     r = run_episode(*rig, lambda t: np.array([0.8, 0, 0, 0.74]), None, 8.0, keep_trace=True)
     vx = np.array(r.trace["vx"])[150:]  # after 3 s
     assert r.survived and vx.mean() >= 0.2, vx.mean()

@@ -10,6 +10,7 @@ import numpy as np
 
 from homie_common.session import ZenohOptions, open_session
 from tests.e2e.procs import Proc, console_script
+from tests.timing import scaled
 
 
 def listening_session(port: int):
@@ -29,7 +30,8 @@ def jpeg(image: np.ndarray, quality: int = 80) -> bytes:
 
 
 def wait_until(cond, timeout: float, step: float = 0.01) -> bool:
-    end = time.monotonic() + timeout
+    """True once `cond()` holds; False if it still does not after scaled `timeout`."""
+    end = time.monotonic() + scaled(timeout)
     while time.monotonic() < end:
         if cond():
             return True

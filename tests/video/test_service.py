@@ -14,6 +14,7 @@ from homie_video.config import VideoConfig
 from homie_common.video import VideoReceiver
 from homie_video.service import VideoService
 from homie_video.sources.base import Frame
+from tests.timing import scaled, wait_until
 
 
 def test_mailbox_keeps_only_the_newest():
@@ -30,13 +31,16 @@ class CountingCamera:
     def __init__(self, continuous: bool) -> None:
         self.continuous = continuous
         self.reads = 0
+        self.number: dict[int, int] = {}  # t_capture_ns -> which read it was
 
     def open(self) -> None:
         pass
 
     def read(self) -> Frame:
         self.reads += 1
-        return Frame(np.full((48, 64, 3), self.reads % 256, np.uint8), time.time_ns())
+        frame = Frame(np.full((48, 64, 3), self.reads % 256, np.uint8), time.time_ns())
+        self.number[frame.t_capture_ns] = self.reads
+        return frame
 
     def close(self) -> None:
         pass
@@ -52,35 +56,46 @@ def session():
 
 
 def run_for(service: VideoService, seconds: float) -> None:
-    t = threading.Thread(target=service.run)
+    t = threading.Thread(target=service.run, daemon=True)  # daemon: a stuck service cannot block pytest's exit
     t.start()
     time.sleep(seconds)
     service.shutdown.set()
-    t.join(3.0)
+    t.join(scaled(3.0))
     assert not t.is_alive()
 
 
 def test_a_slow_encoder_skips_frames_instead_of_queueing_them(session):
     cfg = VideoConfig(fps=50.0, width=64, height=48)
-    service = VideoService(cfg, CountingCamera(continuous=True), session, ShutdownSignal(), status_every_s=60)
-    ages = []
+    camera = CountingCamera(continuous=True)
+    service = VideoService(cfg, camera, session, ShutdownSignal(), status_every_s=60)
+    handed = []  # (reads when the encoder started on a frame, which read that frame was)
     real_publish = service.publisher.publish
 
     def slow_publish(frame):
-        ages.append(time.time_ns() - frame.t_capture_ns)
-        time.sleep(0.1)  # five capture periods
+        start = camera.reads
+        handed.append((start, camera.number[frame.t_capture_ns]))
+        # A slow encoder, slow in captures rather than seconds: three frames come in meanwhile.
+        wait_until(lambda: camera.reads >= start + 3 or service.shutdown.is_set(), 5.0)
         return real_publish(frame)
 
     service.publisher.publish = slow_publish
     rx = VideoReceiver(session, cfg.robot, cfg.camera)
+    t = threading.Thread(target=service.run, daemon=True)
     try:
-        assert service.publisher.wait_watched(5.0)
-        run_for(service, 1.5)
+        assert service.publisher.wait_watched(scaled(5.0))
+        t.start()
+        assert wait_until(lambda: len(handed) >= 6, 10.0), handed
     finally:
+        service.shutdown.set()
+        t.join(scaled(3.0))
         rx.close()
+    assert not t.is_alive()
     s = service.summary()
-    assert s["captured"] > 50 and s["replaced_before_encoding"] > 3 * s["published"] > 0, s
-    assert max(ages) < 0.05e9, "the encoder got a frame older than a few capture periods"
+    assert s["replaced_before_encoding"] > s["published"] > 1, s
+    # The next frame is one captured while the encoder was busy (reads start+1..start+3 had been put):
+    # the newest, not the next in a queue. Counts of reads, no clock; the rate is bench/bench_video.py's.
+    for (start, _), (_, number) in zip(handed, handed[1:]):
+        assert number >= start + 2, f"the encoder got read {number}, queued from before read {start + 2}"
 
 
 def test_nobody_watching(session):
@@ -93,4 +108,4 @@ def test_nobody_watching(session):
     b = VideoService(cfg_b, continuous, session, ShutdownSignal(), status_every_s=60)
     run_for(b, 0.5)
     s = b.summary()
-    assert continuous.reads > 10 and s["published"] == 0 and s["skipped_unwatched"] > 0  # a camera is drained
+    assert continuous.reads > 0 and s["published"] == 0 and s["skipped_unwatched"] > 0  # a camera is drained

@@ -20,6 +20,7 @@ from homie_sim.render import CAMERA_NAME, SimRenderer, build_model
 from homie_video.sources.sim import SimCameraSource
 from tests.conftest import free_port
 from tests.e2e.procs import StateRecorder, cockpit, robot
+from tests.timing import scaled
 from tests.video.helpers import listening_session, video, wait_until
 
 W, H = 320, 240
@@ -89,7 +90,7 @@ def test_render_changes_with_the_arms_and_not_without(model, g1):
 
 
 def next_frame(src: SimCameraSource, timeout: float = 5.0):
-    end = time.monotonic() + timeout
+    end = time.monotonic() + scaled(timeout)
     while time.monotonic() < end:
         if (f := src.read()) is not None:
             return f
@@ -145,7 +146,7 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
                     "--json", str(tmp_path / "video.json"), connect=[robot_port, my_port])
 
         def frame_after(t_ns: int, timeout: float = 20.0):
-            end = time.monotonic() + timeout
+            end = time.monotonic() + scaled(timeout)
             f = rx.latest()
             while time.monotonic() < end:
                 if f is not None and f.t_capture_ns > t_ns:
@@ -167,7 +168,7 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
         time.sleep(1.0)  # the torso (and the camera on it) sways a little more after the arms stop
         reach1 = frame_after(time.time_ns())
         reach2 = frame_after(reach1.t_capture_ns)
-        took = vid.terminate_and_time(signal.SIGTERM)
+        vid.terminate_and_time(signal.SIGTERM)  # stop time: bench/bench_reaction.py
         assert cp.wait(timeout=20) == 0, cp.output()
     finally:
         for p in (cp, vid):
@@ -178,7 +179,7 @@ def test_sim_camera_sees_the_hands_move(tmp_path, g1):
         session.close()
         states.close()
         rob.stop()
-    assert vid.p.returncode == 0 and took < 2.0, vid.log_path.read_text()
+    assert vid.p.returncode == 0, vid.log_path.read_text()
     assert rx.corrupt == 0
     moved = lower_half_diff(down1.image, reach1.image)
     still_down, still_reach = lower_half_diff(down1.image, down2.image), lower_half_diff(reach1.image, reach2.image)

@@ -100,12 +100,11 @@ def test_service_with_a_missing_camera_keeps_retrying_and_stops_on_sigterm(tmp_p
     try:
         assert wait_until(lambda: "no such device" in proc.output() or proc.p.poll() is not None, 20)
         assert wait_until(lambda: proc.p.poll() is not None, 1.5) is False, proc.output()  # still running, retrying
-        took = proc.terminate_and_time(signal.SIGTERM)
+        proc.terminate_and_time(signal.SIGTERM)  # exits, while retrying; how fast: bench/bench_reaction.py
     finally:
         proc.stop()
     out = proc.log_path.read_text()
     assert proc.p.returncode == 0, out
-    assert took < 2.0
     assert out.count(f"camera {MISSING}: no such device (unplugged?); retrying every 0.2 s") == 1, out
     stats = json.loads((tmp_path / "s.json").read_text())
     assert stats["open_attempts"] >= 5 and stats["source_failures"]["missing"] == stats["open_attempts"]

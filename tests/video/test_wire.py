@@ -1,4 +1,4 @@
-"""The attachment of PROTOCOL.md's video frame: round trip and every way to be wrong."""
+"""The attachment of docs/protocol.md's video frame: round trip and every way to be wrong."""
 
 from __future__ import annotations
 

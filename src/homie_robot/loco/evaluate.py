@@ -35,7 +35,7 @@ class EvalConfig:
 
 
 class CommandSampler:
-    """C_t = [vx, vy, yaw_rate, height] with the training mix (LOCO.md)."""
+    """C_t = [vx, vy, yaw_rate, height] with the training mix (docs/locomotion.md)."""
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng

@@ -39,6 +39,7 @@ class LocoRunner:
         self._kp = np.concatenate([profile.kp, held_kp])
         self._kd = np.concatenate([profile.kd, held_kd])
         self.last_raw = np.zeros(self._n_act, dtype=np.float32)
+        self.bad_outputs = 0  # steps whose action was not finite: the last finite one was held instead
         self.reference = profile.squat_reference
         self.reference_height = self.reference.top if self.reference else 0.0
 
@@ -57,7 +58,13 @@ class LocoRunner:
     def step(self, r: BackendReading, command: np.ndarray) -> LegCommand:
         """One policy step: `command` is C_t = [vx, vy, yaw_rate, height]."""
         obs = self.obs.build(command, r.imu_gyro, r.imu_quat, r.q, r.dq)
-        raw = np.clip(np.asarray(self.policy(obs), dtype=np.float32), -self.profile.action_clip, self.profile.action_clip)
+        raw = np.asarray(self.policy(obs), dtype=np.float32)
+        if raw.shape != self.last_raw.shape or not np.isfinite(raw).all():
+            # A NaN in a target reaches the motors (MuJoCo's controls, the G1's lowcmd) as
+            # nonsense: hold the last finite action and count it instead.
+            self.bad_outputs += 1
+            raw = self.last_raw.copy()
+        raw = np.clip(raw, -self.profile.action_clip, self.profile.action_clip)
         self.obs.last_action[:] = raw
         self.last_raw = raw
         legs = self._act_default + self.profile.action_scale * raw

@@ -16,6 +16,7 @@ from homie_cockpit.devices.gloves.sensor import GloveSensor
 from homie_cockpit.devices.pedals import calibration as pcal
 from homie_cockpit.devices.pedals.sensor import PedalSensor
 from homie_cockpit.devices.rig import cli as rig_cli
+from tests.timing import scaled
 
 YAW = np.isin(np.arange(N_CHANNELS), YAW_CHANNELS)
 HAND_POSES = {"open": np.zeros(N_CHANNELS), "fist": np.where(YAW, 0.0, 1.0), "spread": np.where(YAW, 1.0, 0.0),
@@ -35,7 +36,7 @@ def test_calibrate_gloves_walks_both_hands_through_the_poses(tmp_path, capsys):
         prompts.append(message)
         side = message.split()[0]
         pose[side] = HAND_POSES[message.split("(")[1].split(")")[0]]
-        time.sleep(0.05)
+        time.sleep(scaled(0.05))  # frames in flight still show the old pose
         return ""
 
     try:
@@ -68,7 +69,7 @@ def test_calibrate_gloves_refuses_a_dead_sensor_by_name(tmp_path, capsys):
 
     def operator(message: str) -> str:
         pose["f"] = HAND_POSES[message.split("(")[1].split(")")[0]]
-        time.sleep(0.05)
+        time.sleep(scaled(0.05))  # frames in flight still show the old pose
         return ""
 
     try:
@@ -87,7 +88,7 @@ def test_calibrate_pedals_then_read_them(tmp_path, capsys):
 
     def operator(message: str) -> str:
         press["x"] = [1.0, 1.0, 1.0] if "full" in message else [0.0, 0.0, 0.0]
-        time.sleep(0.05)
+        time.sleep(scaled(0.05))  # frames in flight still show the old pose
         return ""
 
     try:

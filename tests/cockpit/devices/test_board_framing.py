@@ -19,7 +19,7 @@ def glove(seq: int, base: int = 1000) -> bytes:
 def test_crc_check_value_and_frame_bytes():
     assert f.crc16(b"123456789") == 0x29B1
     frame = f.encode(f.TYPE_PEDALS, 7, [1750, 2048, 2350, 1, 0])
-    assert len(frame) == 17 and len(glove(0)) == 37  # DEVICES.md §4.2
+    assert len(frame) == 17 and len(glove(0)) == 37  # docs/devices.md §4.2
     assert frame[:5] == bytes([0xA5, 0x5A, 0x10, 7, 10])
     assert frame[5:15] == struct.pack("<5H", 1750, 2048, 2350, 1, 0)
     assert struct.unpack("<H", frame[15:])[0] == f.crc16(frame[2:15])

@@ -9,6 +9,7 @@ import pytest
 from homie_cockpit.devices.boards.emulator import BoardEmulator, BoardSpec
 from homie_cockpit.devices.boards.framing import TYPE_LEFT_GLOVE, TYPE_PEDALS
 from homie_cockpit.devices.boards.reader import BoardConfig, BoardReader
+from tests.timing import scaled
 
 GLOVE = ((TYPE_LEFT_GLOVE, 30),)
 
@@ -24,7 +25,7 @@ def matches(values) -> bool:
 
 
 def wait_until(cond, timeout: float = 5.0) -> bool:
-    end = time.monotonic() + timeout
+    end = time.monotonic() + scaled(timeout)
     while time.monotonic() < end:
         if cond():
             return True

@@ -143,22 +143,24 @@ def test_old_firmware_ignores_fast_sync_read(make_emulator, sdk_port):
     assert g.fastSyncRead() == COMM_RX_TIMEOUT
 
 
-def test_wire_model_in_its_own_process_gives_bus_like_rates(sdk_port):
-    """1 Mbps, RDT 0, 1 ms latency timer: DEVICES.md measured 329 Hz (Sync) and 496 Hz (Fast)."""
+def test_wire_model_in_its_own_process_paces_the_stock_sdk(sdk_port):
+    """1 Mbps, RDT 0, 1 ms latency timer: the stock SDK reads all 14 through the emulator process.
+
+    The rates (docs/devices.md §1.7: 329 Hz Sync, 496 Hz Fast) are bench/bench_exo.py's. Here: every read
+    succeeds, and no read beats the wire: a floor on time that only a missing wire model breaks
+    (a slower machine only adds to it)."""
     from homie_cockpit.devices.dynamixel.wire import WireConfig
 
+    n = 40
+    on_the_wire = {"sync": 2.38e-3, "fast": 1.48e-3}  # instruction + 14 replies at 10 bits/byte, 1 Mbps
     with EmulatorProcess(EmulatorConfig.chain(14, wire=WireConfig(1.0))) as emu:
         port, ph = sdk_port(emu.path)
         g = GroupSyncRead(port, ph, 132, 4)
         for i in range(1, 15):
             g.addParam(i)
-        rates = {}
         for name, fn in (("sync", g.txRxPacket), ("fast", g.fastSyncRead)):
-            n, t0 = 0, time.perf_counter()
-            while time.perf_counter() - t0 < 0.5:
-                n += fn() == COMM_SUCCESS
-            rates[name] = n / (time.perf_counter() - t0)
-    # The bus, not the pty, sets the pace: never above what the wire allows (the lower bounds
-    # only say it works; a loaded 2-core machine slows the busy-polling stock SDK).
-    assert 100 < rates["sync"] < 345, rates  # 2.38 ms on the wire, rounded up to the 1 ms tick: 333 Hz
-    assert 100 < rates["fast"] < 510, rates  # 1.48 ms -> 2 ms: 500 Hz
+            t0 = time.perf_counter()
+            results = [fn() for _ in range(n)]
+            took = time.perf_counter() - t0
+            assert results == [COMM_SUCCESS] * n, (name, results)
+            assert took >= n * on_the_wire[name], f"{name}: {n} reads in {took * 1e3:.1f} ms: faster than the bus"

@@ -13,6 +13,7 @@ from homie_cockpit.devices.dynamixel.emulator import EmulatorConfig
 from homie_cockpit.devices.dynamixel.input import make_exo_input
 from homie_cockpit.devices.dynamixel.motion import HornModel, hold, through_horns
 from homie_drive.frame import InputError
+from tests.timing import wait_until
 
 
 def test_exo_input_sends_calibrated_arms_and_drops_them_when_invalid(make_emulator, monkeypatch, tmp_path, g1):
@@ -29,18 +30,16 @@ def test_exo_input_sends_calibrated_arms_and_drops_them_when_invalid(make_emulat
     device = make_exo_input(emu.path, g1)
     device.start()  # the operator holds the start pose
     try:
+        t_moved = time.time_ns()
         emu.set_motion(through_horns(hold(pose), horns))
-        time.sleep(0.1)
-        frame = device.read(0.0)
+        frame = wait_until(lambda: (f := device.read(0.0)) is not None and f.arms is not None
+                           and np.allclose(f.arms, pose, atol=0.002) and f, 3.0)
         t_after_read = time.time_ns()
-        assert frame is not None and np.allclose(frame.arms, pose, atol=0.002)
-        # The reading's own time, taken by the bus thread: before read() returned, and recent.
-        assert frame.t_sample_ns is not None and t_after_read - 100_000_000 < frame.t_sample_ns < t_after_read
+        assert frame, device.read(0.0)
+        # The reading's own time, taken by the bus thread: after the arms moved, before read() returned.
+        assert frame.t_sample_ns is not None and t_moved < frame.t_sample_ns < t_after_read
         emu.set_silent(3)
-        deadline = time.monotonic() + 3
-        while device.read(0.0).arms is not None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert device.read(0.0).arms is None  # VALID clear: the robot keeps its own targets
+        assert wait_until(lambda: device.read(0.0).arms is None, 3.0)  # VALID clear: the robot keeps its own targets
     finally:
         device.close()
 

@@ -19,6 +19,7 @@ from homie_cockpit.devices.gloves.curve import ChannelCurve, fit_kappa, fraction
 from homie_cockpit.devices.gloves.gloves import Gloves, GlovesConfig
 from homie_cockpit.devices.gloves.retarget import HandProfileError, bundled_hands, load_hand, parse_hand
 from homie_cockpit.devices.gloves.sensor import GloveSensor
+from tests.timing import scaled
 
 
 # ---- channels and curve ----------------------------------------------------------------------
@@ -129,7 +130,7 @@ def test_wizard_calibrates_an_emulated_glove_on_a_pty_and_angles_come_out_right(
         def wait(prompt: str) -> None:
             name = prompt.split("(")[1].split(")")[0]
             pose["fractions"] = targets[name]
-            time.sleep(0.05)  # frames already in flight show the old pose; the capture starts after them
+            time.sleep(scaled(0.05))  # frames already in flight show the old pose; the capture starts after them
 
         try:
             c, path = cal.calibrate("left", "emu", sample, wait, directory=tmp_path)
@@ -142,7 +143,7 @@ def test_wizard_calibrates_an_emulated_glove_on_a_pty_and_angles_come_out_right(
         # With that calibration, a half-bent hand reads as half of each channel's paper range.
         gloves = Gloves(GlovesConfig(emu.paths()["left"], "/nonexistent"), c, c).start()
         pose["fractions"] = np.full(N_CHANNELS, 0.5)
-        time.sleep(0.1)
+        time.sleep(scaled(0.1))
         left = gloves.side("left")
         assert left is not None and left.valid
         expected = 0.5 * np.array([ch.range_rad for ch in CHANNELS])

@@ -15,6 +15,7 @@ from homie_cockpit.devices.pedals import calibration as pcal
 from homie_cockpit.devices.pedals.mapping import DIR_BUTTON, SPEED, TURN_BUTTON, YAW, PedalCalibration, PedalConfig, PedalState
 from homie_cockpit.devices.pedals.pedals import PedalBoxConfig, Pedals
 from homie_cockpit.devices.pedals.sensor import PedalSensor
+from tests.timing import scaled
 
 CAL = PedalCalibration.default()  # rest 1750, full 2350: 600 counts of travel
 REST = (1750, 1750, 1750)
@@ -128,7 +129,7 @@ def test_the_pedal_box_on_a_pty_drives_the_command_and_toggles(g1):
     pedals = Pedals(PedalBoxConfig(emu.paths()["pedals"]), sensor.calibration, g1.loco).start()
     try:
         def settle(cond, timeout=3.0):
-            end = time.monotonic() + timeout
+            end = time.monotonic() + scaled(timeout)
             while time.monotonic() < end:
                 r = pedals.read()
                 if r is not None and cond(r):

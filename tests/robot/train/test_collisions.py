@@ -1,4 +1,4 @@
-"""The Dex3-1 hands and the Menagerie self-collisions in the training model (train/collisions.py).
+"""The Dex3-1 hands and the Menagerie self-collisions in the training model (homie_train_loco/collisions.py).
 
 Checked against the model eval-loco scores on: the same mass, the same centre of mass
 of each hand, no contact where the reference has none, a contact where it has one.

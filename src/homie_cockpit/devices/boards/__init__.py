@@ -2,7 +2,7 @@
 
 Modules, one job each:
 
-- `framing`: the frame of DEVICES.md §4.2 (`A5 5A type seq len payload CRC-16`), an
+- `framing`: the frame of docs/devices.md §4.2 (`A5 5A type seq len payload CRC-16`), an
   encoder and an incremental decoder that never raises and counts what it drops.
 - `reader`: one thread per board: pyserial, the decoder, the latest frame, rates, health,
   and reopening a board that disappeared.

@@ -1,4 +1,4 @@
-"""The boards' serial framing (DEVICES.md §4.2) and a decoder that survives a noisy line.
+"""The boards' serial framing (docs/devices.md §4.2) and a decoder that survives a noisy line.
 
     A5 5A | type u8 | seq u8 | len u8 | payload (len bytes, LE u16) | CRC-16/CCITT-FALSE (LE)
 

@@ -24,7 +24,7 @@ from homie_cockpit.devices.boards.framing import TYPE_LEFT_GLOVE, TYPE_PEDALS, T
 
 log = logging.getLogger("homie.cockpit.boards")
 
-DEFAULT_BAUD = 921_600  # DEVICES.md §4.2: a glove at 300 Hz loads it 12 %
+DEFAULT_BAUD = 921_600  # docs/devices.md §4.2: a glove at 300 Hz loads it 12 %
 TYPE_NAMES = {TYPE_LEFT_GLOVE: "left glove", TYPE_RIGHT_GLOVE: "right glove", TYPE_PEDALS: "pedal box"}
 
 

@@ -1,6 +1,6 @@
 """One bus of the exoskeleton: a reader thread that owns its port and keeps the latest positions.
 
-The SDK's port is not thread-safe (DEVICES.md §2.2), so exactly one thread touches it.
+The SDK's port is not thread-safe (docs/devices.md §2.2), so exactly one thread touches it.
 The thread reads Present Position of every servo in one group read (Fast Sync Read when
 the SDK has it and every servo's firmware is new enough, else Sync Read), and when a read
 fails it finds out why, so the error the operator sees is actionable:

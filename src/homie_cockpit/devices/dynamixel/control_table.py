@@ -1,6 +1,6 @@
 """The XL330-M288-T control table: the addresses homie uses, with a servo's access rules.
 
-Addresses, sizes and defaults follow the ROBOTIS e-Manual (DEVICES.md §1.6). A servo's
+Addresses, sizes and defaults follow the ROBOTIS e-Manual (docs/devices.md §1.6). A servo's
 memory is one bytearray; `read` and `write` return the status error a real servo would
 (access error on an undefined or read-only address, or on EEPROM while torque is on;
 data length error on a partial field; data range error on a value outside its limits),

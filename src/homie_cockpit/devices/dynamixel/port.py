@@ -1,7 +1,7 @@
 """The SDK's serial port, changed in two ways that matter on a 2-core cockpit PC.
 
 - It waits for bytes in `select` instead of polling `read()` in a loop: the stock
-  `PortHandler` spins one core at 100% per bus (DEVICES.md §2.2) and, in one process,
+  `PortHandler` spins one core at 100% per bus (docs/devices.md §2.2) and, in one process,
   holds the GIL against the command sender. `select` returns the moment a byte arrives,
   so nothing is slower.
 - Its packet timeout uses this port's latency timer, not the SDK's module-wide

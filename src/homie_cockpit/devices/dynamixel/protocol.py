@@ -2,7 +2,7 @@
 
 The emulator builds every byte it sends with these functions and parses what the host
 sends with `PacketParser`, so its wire format is checked against the real SDK in the tests
-rather than assumed. Layout (DEVICES.md §1)::
+rather than assumed. Layout (docs/devices.md §1.2)::
 
     FF FF FD 00 | ID | LEN_L LEN_H | INST | params ... | CRC_L CRC_H
 

@@ -1,7 +1,7 @@
 """One-time servo setup: Return Delay Time 0 and a fast baud on every servo of a bus.
 
 Factory XL330s answer at 57600 baud after a 500 µs Return Delay Time; with 14 of them
-that alone caps reads near 100 Hz (DEVICES.md §1.7). Both registers are EEPROM, so torque
+that alone caps reads near 100 Hz (docs/devices.md §1.7). Both registers are EEPROM, so torque
 must be off while writing them (it always is on a passive exoskeleton, but we make sure).
 The USB adapter's latency timer is the third limit and is not a servo register: `setup`
 reports it and says how to set it.

@@ -1,7 +1,7 @@
 """When reply bytes reach the host: the wire-time model that makes emulated read rates mean something.
 
 A pty moves bytes instantly, so without a model any client reads thousands of times a
-second. The model charges what a real U2D2 bus charges (DEVICES.md §1.7, §2.4):
+second. The model charges what a real U2D2 bus charges (docs/devices.md §1.7, §2.4):
 
 - 10 bits per byte (8N1) at the bus baud, for the instruction and for every reply;
 - each servo's Return Delay Time (2 µs units) before its reply starts;

@@ -1,12 +1,12 @@
 """Glove calibration: open hand, fist and spread -> each channel's open and closed reading.
 
-Three poses, because a yaw channel does not move in a fist (DEVICES.md §4.3):
+Three poses, because a yaw channel does not move in a fist (docs/devices.md §4.3):
 
 1. `open`: hand flat, fingers together, thumb alongside the index: every channel's r_open;
 2. `fist`: a tight fist with the thumb over the fingers: r_close of every tip and pad;
 3. `spread`: hand flat, fingers spread wide, thumb out: r_close of every yaw;
 4. optionally `half`: every joint bent half way, which fits the curve's bend κ per tip
-   and pad channel (DEVICES.md §4.3); without it κ keeps its default.
+   and pad channel (docs/devices.md §4.3); without it κ keeps its default.
 
 A channel that moved less than `min_span` counts between its poses is refused by name (a
 sensor unplugged, or a pose not held). The file is a versioned JSON per glove, keyed by
@@ -139,7 +139,7 @@ def rezero(cal: GloveCalibration, r_open_now: np.ndarray) -> GloveCalibration:
     """Correct offset drift from a fresh open-hand reading: both ends shift, the spans stay.
 
     Hall sensors drift with temperature and the glove's fit, which moves every reading of a
-    channel by about the same amount (DEVICES.md §4.3: re-run the open pose each session).
+    channel by about the same amount (docs/devices.md §4.3: re-run the open pose each session).
     """
     chans = tuple(ChannelCalibration(c.name, float(o), float(c.r_close + (o - c.r_open)), c.kappa)
                   for c, o in zip(cal.channels, np.asarray(r_open_now, float)))

@@ -2,7 +2,7 @@
 
 Per finger (thumb, index, middle, ring, pinky): `tip` (α, tip pitch), `pad` (β, pad
 pitch), `yaw` (γ, pad yaw). A frame's 15 u16 values come in exactly this order. The
-ranges and spans are HOMIE's (HOMIE.md "Glove ranges"): e.g. a thumb's tip covers 65° in
+ranges and spans are HOMIE's (docs/paper.md "Glove ranges"): e.g. a thumb's tip covers 65° in
 about 528 sensor counts, so a channel moves only 400-1100 of the ADC's 4096.
 """
 

@@ -1,6 +1,6 @@
 """One glove channel: raw reading -> normalized t -> joint angle, monotone and non-linear.
 
-DEVICES.md §4.3: t = clamp((r − r_open)/(r_close − r_open), 0, 1), then
+docs/devices.md §4.3: t = clamp((r − r_open)/(r_close − r_open), 0, 1), then
 θ = θ_range · (e^{κt} − 1)/(e^{κ} − 1). κ bends the curve (the Hall sensor's reading
 grows roughly exponentially as the magnet nears); κ → 0 is linear. Either sign of
 r_close − r_open works, so a sensor mounted the other way round needs no code.

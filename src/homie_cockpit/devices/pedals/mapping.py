@@ -1,4 +1,4 @@
-"""Pedal readings -> the loco command C_t = [vx, vy = 0, yaw_rate, height] (DEVICES.md §4.5).
+"""Pedal readings -> the loco command C_t = [vx, vy = 0, yaw_rate, height] (docs/devices.md §4.5).
 
 A pedal travels 40° of its pot's 270°, about 600 of 4096 counts, so each is calibrated
 between its rest and full-press readings. Then, per frame (about 500 Hz):
@@ -37,7 +37,7 @@ class PedalCalibration:
 
     @classmethod
     def default(cls) -> PedalCalibration:
-        """A pot mounted mid-range, as DEVICES.md advises: 600 counts of travel around 2048."""
+        """A pot mounted mid-range, as docs/devices.md §4.5 advises: 600 counts of travel around 2048."""
         return cls((1750.0, 1750.0, 1750.0), (2350.0, 2350.0, 2350.0))
 
 

@@ -2,7 +2,7 @@
 
 Each runs in its own forked process on its own pty (a real device does not share the
 host's interpreter), moved by one `MotionScript` against a shared start time, and speaks
-the exact bytes of the real one: Protocol 2.0 for the servos, the §4.2 frames for the
+the exact bytes of the real one: Protocol 2.0 for the servos, the docs/devices.md §4.2 frames for the
 boards. The emulated gloves and pedals come with their "factory" calibration (what the
 wizard would measure on them), so the cockpit can run at once without calibrating.
 """

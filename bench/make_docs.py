@@ -1,0 +1,326 @@
+"""Write docs/benchmarks.md from the measured results in bench/results/*.json.
+
+    python bench/make_docs.py [--results bench/results] [--out docs/benchmarks.md] [--check]
+
+One section per results file, the figures straight from its JSON, so the page never
+disagrees with the raw numbers; the prose here only says what each benchmark measures,
+how to rerun it and what it is held against. A results file without a section of its own
+is still listed, so a new benchmark is never silently left out. `--check` writes nothing
+and exits 1 when the page is out of date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "results"
+OUT = ROOT / "docs" / "benchmarks.md"
+
+
+def num(x, digits: int = 1) -> str:
+    """A figure for a table: '-' when absent, thousands grouped by a space."""
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int) or (isinstance(x, float) and x.is_integer() and digits == 0):
+        return f"{int(x):,}".replace(",", " ")
+    text = f"{x:,.{digits}f}".replace(",", " ")
+    return text
+
+
+def pct(x, digits: int = 2) -> str:
+    return "-" if x is None else f"{100 * x:.{digits}f} %"
+
+
+def table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out
+
+
+def machine(d: dict) -> str:
+    m = d.get("machine") or {}
+    if not m:
+        return "machine not recorded"
+    return f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores, Python {m.get('python', '?')}, {m.get('system', '?')}"
+
+
+# ---- one renderer per results file ---------------------------------------------------
+def codec(d: dict) -> list[str]:
+    rows = [[name, num(d[key]["best"], 2), num(d[key]["median"], 2), "<= 5 µs"]
+            for name, key in (("encode", "encode_us"), ("decode", "decode_us"))]
+    return [f"Per packet, best and median of {d['repeats']} x {num(d['n'])} packets.", "",
+            *table(["", "best (µs)", "median (µs)", "target"], rows)]
+
+
+def command_latency(d: dict) -> list[str]:
+    rows = []
+    for r in d["results"]:
+        lat = r["latency_us"]
+        rows.append([num(r["rate_hz"], 0), num(r["sent"]), pct(r["delivery"]), num(lat["p50"], 0), num(lat["p99"], 0),
+                     num(lat["p99.9"], 0), num(lat["max"], 0), num(r.get("worst_second_p99_us"), 0),
+                     num(r.get("sender_overruns")), "p99 <= 1 000 µs"])
+    return [f"A scripted cockpit to `homie-robot --sim` on one host, {num(d['seconds'], 0)} s per rate; t_recv - t_send "
+            "of every accepted packet (one clock), pooled from the raw samples the robot publishes once a second.", "",
+            *table(["rate (Hz)", "sent", "delivered", "p50 (µs)", "p99 (µs)", "p99.9 (µs)", "max (µs)",
+                    "worst second's p99 (µs)", "sender overruns", "target"], rows),
+            "", "![command latency](../bench/results/command_latency.png)"]
+
+
+def stages(d: dict) -> list[str]:
+    rows = [[label, num(d[key]["best"], 1), num(d[key]["median"], 1)]
+            for label, key in (("sender: record one sent packet", "sent_us"),
+                               ("cockpit: join one state message's echo", "on_state_us"),
+                               ("summary of the window (what the page shows)", "summary_us")) if key in d]
+    return ["The cost of the always-on command-path timestamps ([probes.md](probes.md)).", "",
+            *table(["step", "best (µs)", "median (µs)"], rows)]
+
+
+def devices(d: dict) -> list[str]:
+    t = d.get("targets", {})
+    target = f"arms >= {num(t.get('arms_valid_hz'), 0)}/s, hands >= {num(t.get('hands_valid_hz'), 0)}/s"
+    rows, dev_rows = [], []
+    for r in d["runs"]:
+        rows.append([f"{num(r['cockpit_rate_hz'], 0)} Hz", f"{num(r['accepted_hz'])}/s", f"{num(r['arms_valid_hz'])}/s",
+                     f"{num(r['hands_valid_hz'])}/s", f"{num(r['loco_valid_hz'])}/s", f"{num(r['new_arm_values_hz'], 0)}/s",
+                     f"{num(r['new_hand_values_hz'], 0)}/s", num(r.get("rejected")), r.get("mode", "-"), target])
+        dr = r.get("device_rates_in_cockpit", {})
+        exo = dr.get("exo", {}).get("hz")
+        exo = ", ".join(num(x) for x in exo) if isinstance(exo, list) else num(exo)
+        dev_rows.append([f"{num(r['cockpit_rate_hz'], 0)} Hz", exo, num(dr.get("left_glove", {}).get("hz")),
+                         num(dr.get("right_glove", {}).get("hz")), num(dr.get("pedals", {}).get("hz"))])
+    return [f"Every cockpit device emulated (14 XL330 with the wire-time model and a {num(d.get('exo_wire_ms'), 0)} ms "
+            "latency timer, two gloves at 300 Hz, pedals at 500 Hz), the cockpit driving `homie-robot --sim` on the same "
+            f"machine, {num(d['seconds'], 0)} s per send rate. \"New readings\" counts packets whose arm (hand) values "
+            "changed from the previous one: how often fresh device data reaches the robot.", "",
+            *table(["cockpit send rate", "accepted by the robot", "arms valid", "hands valid", "loco valid",
+                    "new arm readings", "new hand readings", "rejected", "mode", "target"], rows),
+            "", "Device read rates inside the cockpit during the same runs (Hz; the two cores are shared with the "
+            "robot's physics):", "",
+            *table(["cockpit send rate", "exoskeleton", "left glove", "right glove", "pedals"], dev_rows)]
+
+
+def exo(d: dict) -> list[str]:
+    rdt = any("rdt_us" in r for r in d["exo"])  # Return Delay Time, where the results name it
+    rows = [[f"{num(r['baud'] / 1e6, 0)} Mbps", r["method"], "none (no wire model)" if r["latency_timer_ms"] is None
+             else f"{num(r['latency_timer_ms'], 0)} ms", *([f"{num(r.get('rdt_us', 0), 0)} µs"] if rdt else []),
+             num(r["hz"]), num(r["failures"]), pct(r["cpu_core_fraction"], 0)] for r in d["exo"]]
+    loop = [[r["port"], num(r["hz"]), pct(r["cpu_core_fraction"], 0)] for r in d.get("loop_cpu", [])]
+    sdk = d.get("sdk", {})
+    out = [f"The exoskeleton driver (`ExoArms`, the real dynamixel-sdk {sdk.get('version', '?')}) reading 14 emulated "
+           f"XL330s, {num(d['seconds'], 0)} s per setting ([devices.md](devices.md) §1.7). Target at 1 Mbps: "
+           f"{num(d.get('target_hz_1mbps'), 0)} Hz.", "",
+           *table(["baud", "group read", "latency timer", *(["Return Delay Time"] if rdt else []), "reads/s",
+                   "failures", "CPU (one core)"], rows)]
+    if loop:
+        out += ["", "The SDK's port against homie's (`WaitingPort`, [devices.md](devices.md) §2.2), at the same read "
+                "rate:", "", *table(["port", "reads/s", "CPU (one core)"], loop)]
+    return out
+
+
+def loco_tick(d: dict) -> list[str]:
+    p, late = d["policy_step_us"], d["tick_start_late_us"]
+    rows = [["observation + inference per tick", num(p["p50"], 0), num(p["p99"], 0), num(p["max"], 0), "p99 <= 1 000 µs"],
+            ["50 Hz tick start, late by", num(late["p50"], 0), num(late["p99"], 0), num(late["max"], 0), ""]]
+    return [f"π_loco in the robot's 50 Hz loop with the MuJoCo G1 ([locomotion.md](locomotion.md)); "
+            f"{num(d['overruns'])} overruns in {num(d['ticks_timed'])} ticks.", "",
+            *table(["", "p50 (µs)", "p99 (µs)", "max (µs)", "target"], rows)]
+
+
+def shared_world(d: dict) -> list[str]:
+    rows = [[name, num(r["p50_us"] / 1000, 2), num(r["p99_us"] / 1000, 2), f"{num(r['realtime_factor'])} x"]
+            for name, r in d["results"].items()]
+    return [f"Physics per 50 Hz control period (10 MuJoCo steps, harness on, arms reaching), best median of "
+            f"{d['repeats']} x {num(d['periods'])} periods ([handover.md](handover.md)). The two-robot world costs "
+            f"{num(d['ratio'], 2)} times one robot.", "",
+            *table(["world", "p50 (ms)", "p99 (ms)", "real time"], rows)]
+
+
+def video(d: dict) -> list[str]:
+    out = []
+    p = d.get("pattern")
+    if p:
+        g, e = p["glass_to_glass_ms"], p["encode_ms"]
+        w, h = p["size"]
+        out += [f"Pattern source, {w}x{h} at {num(p['fps_target'], 0)} fps, JPEG quality {p['quality']}, "
+                f"{num(p['seconds'], 0)} s: {num(p['fps_delivered'])} fps delivered ({p['frames']} frames, "
+                f"{p['corrupt']} corrupt, {p['stamps_matching']} stamps read back from the pixels matching), "
+                f"{num(p['bytes_per_frame']['mean'] / 1024, 0)} KiB per frame.", "",
+                *table(["stage", "p50 (ms)", "p95 (ms)", "p99 (ms)", "max (ms)"], [
+                    [label, num(s["p50"], 2), num(s["p95"], 2), num(s["p99"], 2), num(s["max"], 2)]
+                    for label, s in (("waiting for the encoder", p["wait_for_encoder_ms"]), ("JPEG encode", e),
+                                     ("transport and decode", p["transport_and_decode_ms"]), ("glass to glass", g))])]
+    r = d.get("render")
+    if r:
+        out += ["", f"Sim camera: {num(r['render_fps'])} fps rendering alone ({r['frames']} frames, p50 "
+                f"{num(r['render_ms']['p50'])} ms, p95 {num(r['render_ms']['p95'])} ms a frame, Mesa's CPU renderer)."]
+    s = d.get("sim")
+    if s:
+        out += ["", f"Sim source with the robot running: {num(s['fps_delivered'])} fps delivered, glass to glass p50 "
+                f"{num(s['glass_to_glass_ms']['p50'])} ms, p95 {num(s['glass_to_glass_ms']['p95'])} ms; the state was "
+                f"{num(s['state_age_at_capture_ms']['p50'])} ms old at capture (p50), "
+                f"{num(s['bytes_per_frame_mean'] / 1024, 0)} KiB per frame."]
+    return out
+
+
+def train_loco(d: dict) -> list[str]:
+    rows = [[s["setting"], f"{s['epochs']} x {s['minibatches']}", "yes" if s["symmetry"] else "no", s["torch_threads"],
+             num(s["collect_steps_per_s"], 0), num(s["update_us_per_step"], 0), num(s["end_to_end_steps_per_s"], 0)]
+            for s in d["settings"]]
+    ph = d.get("physics", {})
+    return [f"`homie-train-loco`'s iteration, {d['envs']} envs, torch {d.get('torch', '?')} "
+            "([training.md](training.md); the analysis: [research-log.md](research-log.md), \"Throughput\"). "
+            "Target: 5 000 env steps/s end to end.", "",
+            *table(["learner setting", "epochs x minibatches", "symmetry", "torch threads", "collection (env steps/s)",
+                    "update (µs per env step)", "end to end (env steps/s)"], rows),
+            "", f"MuJoCo alone (`mujoco.rollout`): {num(ph.get('rollout_steps_per_s'), 0)} env steps/s; with "
+            f"observations, rewards and resets: {num(ph.get('env_step_steps_per_s'), 0)}; batched inference "
+            f"{num(ph.get('inference_us_per_step'))} µs per env step."]
+
+
+def auto(d: dict) -> list[str]:
+    rows = []
+    for key in sorted(k for k in d if k.endswith("_threads")):
+        r = d[key]
+        rows.append([key.split("_")[0], num(r["train_step_ms"]["median"], 0), num(r["train_step_ms"]["best"], 0),
+                     num(r["inference_ms"]["median"]), num(r["inference_ms"]["best"])])
+    return [f"π_auto, torch {d.get('torch', '?')}, with a training run busy on the other core "
+            "([pi-auto.md](pi-auto.md)).", "",
+            *table(["torch threads", "train step, batch 32, median (ms)", "best (ms)", "inference, median (ms)",
+                    "best (ms)"], rows)]
+
+
+def eval_loco(d: dict) -> list[str]:
+    s, c = d["summary"], d["config"]
+    ms = lambda k, digits=3: f"{num(s[k]['mean'], digits)} ± {num(s[k]['std'], digits)}"
+    policy = Path(str(d.get("policy", "?"))).name  # the file's name only: where it lay is the machine's business
+    out = [f"`homie-robot eval-loco` of `{policy}` (HOMIE's released checkpoint: test data, not in this repository), "
+           f"{s['episodes']} episodes of {num(c['episode_s'], 0)} s, seed "
+           f"{d.get('seed', '?')}, curriculum ratio {num(c['curriculum_ratio'])} ([locomotion.md](locomotion.md)).", "",
+           *table(["metric", "result"], [["survival", pct(s["survival"], 1)], ["living time (s)", ms("living_time_s")],
+                                         ["vx error (m/s)", ms("vx_error")], ["yaw rate error (rad/s)", ms("yaw_error")],
+                                         ["height error (m)", ms("height_error")]])]
+    sweep = d.get("squat_sweep")
+    if sweep:
+        out += ["", "Squat sweep, zero velocity, arms at rest:", "",
+                *table(["height command (m)", *[num(p["command"], 2) for p in sweep]],
+                       [["reached (m)", *[num(p["reached"], 3) for p in sweep]],
+                        ["knee (rad)", *[num(p["knee"], 2) for p in sweep]],
+                        ["survived", *[num(p["survived"]) for p in sweep]]])]
+    return out
+
+
+def suite(d: dict) -> list[str]:
+    rows = []
+    for name, r in d["results"].items():
+        lat, v = r["latency_ms"], r.get("video")
+        rows.append([name, num(r["sent"]), pct(r["delivery"]), num(lat["p50"], 2), num(lat["p99"], 2),
+                     num(lat["p99.9"], 2), num(lat["max"], 2), num(r["watchdog_trips"]),
+                     num(v["fps"]) if v else "-",
+                     f"{num(v['glass_to_decoded_ms']['p50'])} / {num(v['glass_to_decoded_ms']['p95'])}" if v else "-"])
+    return [f"`python bench/run_suite.py`, {num(d['seconds'], 0)} s per scenario, commands at 1 kHz; one-way t_recv - "
+            "t_send of every accepted packet, one host and so one clock ([probes.md](probes.md); the link scenarios "
+            "run through the Wi-Fi link emulator, [networking.md](networking.md) §5).", "",
+            *table(["scenario", "commands sent", "delivered", "p50 (ms)", "p99 (ms)", "p99.9 (ms)", "max (ms)",
+                    "watchdog trips", "FPV fps", "FPV glass to decoded p50 / p95 (ms)"], rows),
+            "", "![suite](../bench/results/suite/suite.png)"]
+
+
+# What the JSON does not say: when, and what the figure means next to the others.
+NOTES = {
+    "command_latency.json": "Measured 2026-12-13. The 250 Hz max is one scheduling stall. Running the communication "
+    "threads under SCHED_FIFO ([networking.md](networking.md) §6) is what brought the 1 kHz p99 from about 1.7 ms to "
+    "about 0.2 ms on these two cores.",
+    "codec.json": "Measured 2026-12-13.",
+    "devices.json": "The exoskeleton reads at about 330-360 Hz in the full system, against about 455 Hz alone "
+    "(below): the two cores are shared with the robot's physics and other work.",
+    "shared_world.json": "Measured 2026-12-14, machine otherwise idle. The handover world uses elliptic friction "
+    "cones; with MuJoCo's default cones it took 4.3 ms.",
+    "video.json": "With shadows, reflections and anti-aliasing on, the sim camera takes about 440 ms a frame.",
+    "train_loco.json": "Measured with the feet-only model, the training run paused, best of 2 iterations after a "
+    "warm-up; the Dex3-1 hands and self-collisions that `configs/g1.toml` switched on later cost 12 % end to end "
+    "(2 134 -> 1 877 env steps/s).",
+    "eval_loco_homie_deploy.json": "Measured with the simulator's targets unclipped; with the clip it had been "
+    "100 %, 0.086, 0.268 and 0.019.",
+    "suite/suite.json": "The background training run was paused for the measurement (load average about 1). What the "
+    "figures mean against the targets: [probes.md](probes.md).",
+}
+
+# (results file relative to RESULTS, title, command, renderer)
+SECTIONS = [
+    ("codec.json", "Command packet codec", "python bench/bench_codec.py --json bench/results/codec.json", codec),
+    ("command_latency.json", "Command latency", "python bench/bench_command_latency.py --duration 30 "
+     "--json bench/results/command_latency.json --plot bench/results/command_latency.png", command_latency),
+    ("suite/suite.json", "The benchmark suite", "python bench/run_suite.py --duration 20", suite),
+    ("stages.json", "Command-path timestamps", "python bench/bench_stages.py --json bench/results/stages.json", stages),
+    ("devices.json", "Cockpit devices, all emulated", "python bench/bench_devices.py --json bench/results/devices.json",
+     devices),
+    ("exo.json", "Exoskeleton read rate", "python bench/bench_exo.py --json bench/results/exo.json", exo),
+    ("video.json", "FPV video", "python bench/bench_video.py --json bench/results/video.json", video),
+    ("shared_world.json", "Physics of one and two robots", "python bench/bench_shared_world.py "
+     "--json bench/results/shared_world.json", shared_world),
+    ("loco_tick.json", "π_loco per control tick", "python bench/bench_loco_tick.py --policy CKPT "
+     "--json bench/results/loco_tick.json", loco_tick),
+    ("eval_loco_homie_deploy.json", "eval-loco of HOMIE's released checkpoint", "homie-robot eval-loco --policy "
+     "deploy.onnx --episodes 50 --squat-sweep --json bench/results/eval_loco_homie_deploy.json "
+     "--plot bench/results/eval_loco_homie_deploy.png", eval_loco),
+    ("train_loco.json", "Training throughput", "python bench/bench_train_loco.py --json bench/results/train_loco.json",
+     train_loco),
+    ("auto.json", "π_auto training and inference", "python bench/bench_auto.py --json bench/results/auto.json", auto),
+]
+
+
+def render(results: Path = RESULTS) -> str:
+    loaded = {}
+    for path in sorted(list(results.glob("*.json")) + list(results.glob("*/*.json"))):
+        loaded[path.relative_to(results).as_posix()] = json.loads(path.read_text())
+    machines = sorted({machine(d) for d in loaded.values() if d.get("machine")})
+    out = ["# Benchmarks", "",
+           "<!-- Generated by `python bench/make_docs.py` from bench/results/*.json; edit that script, not this page. -->",
+           "",
+           "Every figure below is read from the raw results in `bench/results/`, written by the benchmark named in "
+           "each section; rerun one, then `python bench/make_docs.py`. The machine is shared, so single runs move "
+           "by tens of µs.", ""]
+    if len(machines) == 1:
+        out += [f"Machine: {machines[0]}.", ""]
+    for name, title, command, fn in SECTIONS:
+        d = loaded.pop(name, None)
+        if d is None:
+            continue
+        out += [f"## {title}", "", f"`{command}` -> `bench/results/{name}`", ""]
+        if len(machines) > 1:
+            out += [f"Machine: {machine(d)}.", ""]
+        out += fn(d) + [""]
+        if name in NOTES:
+            out += [NOTES[name], ""]
+    if loaded:
+        out += ["## Other results", "", "Results without a table here yet:", ""]
+        out += [f"- `bench/results/{name}`: {', '.join(sorted(d))}" for name, d in loaded.items()] + [""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", type=Path, default=RESULTS)
+    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--check", action="store_true", help="exit 1 if --out is not what the results give; write nothing")
+    a = p.parse_args(argv)
+    text = render(a.results)
+    if a.check:
+        current = a.out.read_text() if a.out.is_file() else ""
+        if current != text:
+            print(f"{a.out} is out of date: run python bench/make_docs.py", file=sys.stderr)
+            return 1
+        return 0
+    a.out.write_text(text)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
