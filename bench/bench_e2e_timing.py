@@ -75,10 +75,16 @@ class Run:
 
 
 def stop_s(p: subprocess.Popen, sig: int = signal.SIGTERM) -> float:
+    """Seconds from `sig` to exit (status 0 wanted, as the tests check)."""
+    if p.poll() is not None:
+        raise RuntimeError(f"{' '.join(p.args)} exited ({p.returncode}) before it was signalled")
     t = time.monotonic()
     p.send_signal(sig)
     p.wait(timeout=60)
-    return time.monotonic() - t
+    took = time.monotonic() - t
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(p.args)} exited with {p.returncode} on signal {sig}")
+    return took
 
 
 class Watch:
@@ -116,6 +122,23 @@ class Watch:
 
     def close(self) -> None:
         self.session.close()
+
+
+def wait_ready(port: int, robot: str = "g1a") -> None:
+    """Until the robot on `port` publishes state: its signal handlers are in place by then."""
+    w = Watch(port, robot)
+    try:
+        w.until(lambda s: True, timeout=120)
+    finally:
+        w.close()
+
+
+def wait_log(path: Path, text: str, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while text not in path.read_text(errors="replace"):
+        if time.monotonic() > end:
+            raise RuntimeError(f"{text!r} never appeared in {path}")
+        time.sleep(0.05)
 
 
 def robot_round(work: Path) -> dict:
@@ -170,12 +193,13 @@ def robot_round(work: Path) -> dict:
         finally:
             w.close()
         out["robot_sigterm_s"] = stop_s(robot)
-        robot2 = run.start("robot2", "homie-robot", "--sim", "--listen", f"tcp/127.0.0.1:{free_port()}")
-        time.sleep(4.0)
+        port2 = free_port()
+        robot2 = run.start("robot2", "homie-robot", "--sim", "--listen", f"tcp/127.0.0.1:{port2}")
+        wait_ready(port2)
         out["robot_sigint_s"] = stop_s(robot2, signal.SIGINT)
-        handover = run.start("handover", "homie-robot", "--sim", "--scene", "handover", "--listen",
-                             f"tcp/127.0.0.1:{free_port()}")
-        time.sleep(6.0)
+        port3 = free_port()
+        handover = run.start("handover", "homie-robot", "--sim", "--scene", "handover", "--listen", f"tcp/127.0.0.1:{port3}")
+        wait_ready(port3, "g1b")
         out["handover_sigterm_s"] = stop_s(handover)
     return out
 
@@ -196,11 +220,11 @@ def video_round(work: Path) -> dict:
             rx.close()
             v = run.start("video-unwatched", "homie-video", "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}",
                           "--robot", "g1z")
-            time.sleep(3.0)
+            wait_log(work / "video-unwatched.log", "publishing pattern")
             out["video_unwatched_sigint_s"] = stop_s(v, signal.SIGINT)
             v = run.start("video-missing", "homie-video", "--source", "v4l2:/dev/video-homie-missing", "--retry", "0.2",
                           "--connect", f"tcp/127.0.0.1:{port}")
-            time.sleep(3.0)
+            wait_log(work / "video-missing.log", "no such device")
             out["video_retrying_sigterm_s"] = stop_s(v)
     finally:
         session.close()

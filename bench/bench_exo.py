@@ -51,7 +51,7 @@ def exo_rate(baud: int, method: str, latency_ms: float | None, seconds: float, r
             n1, f1, t1, c1 = reader.reads, reader.failures, time.monotonic(), time.process_time()
             used = reader.method_in_use
     return {
-        "baud": baud, "method": used, "latency_timer_ms": latency_ms, "return_delay_us": rdt_us, "hz": (n1 - n0) / (t1 - t0),
+        "baud": baud, "method": used, "latency_timer_ms": latency_ms, "rdt_us": rdt_us, "hz": (n1 - n0) / (t1 - t0),
         "failures": f1 - f0, "reads": n1 - n0, "cpu_core_fraction": (c1 - c0) / (t1 - t0),
     }
 

@@ -110,7 +110,10 @@ def exo(d: dict) -> list[str]:
     rows = [[f"{num(r['baud'] / 1e6, 0)} Mbps", r["method"], "none (no wire model)" if r["latency_timer_ms"] is None
              else f"{num(r['latency_timer_ms'], 0)} ms", *([f"{num(r.get('rdt_us', 0), 0)} µs"] if rdt else []),
              num(r["hz"]), num(r["failures"]), pct(r["cpu_core_fraction"], 0)] for r in d["exo"]]
-    loop = [[r["port"], num(r["hz"]), pct(r["cpu_core_fraction"], 0)] for r in d.get("loop_cpu", [])]
+    loops = d.get("loop_cpu", [])
+    by_method = any("method" in r for r in loops)  # bench_exo.py names the group read since it runs Sync too
+    loop = [[r["port"], *([r.get("method", "fast")] if by_method else []), num(r["hz"]), pct(r["cpu_core_fraction"], 0)]
+            for r in loops]
     sdk = d.get("sdk", {})
     out = [f"The exoskeleton driver (`ExoArms`, the real dynamixel-sdk {sdk.get('version', '?')}) reading 14 emulated "
            f"XL330s, {num(d['seconds'], 0)} s per setting ([devices.md](devices.md) §1.7). Target at 1 Mbps: "
@@ -119,7 +122,7 @@ def exo(d: dict) -> list[str]:
                    "failures", "CPU (one core)"], rows)]
     if loop:
         out += ["", "The SDK's port against homie's (`WaitingPort`, [devices.md](devices.md) §2.2), at the same read "
-                "rate:", "", *table(["port", "reads/s", "CPU (one core)"], loop)]
+                "rate:", "", *table(["port", *(["group read"] if by_method else []), "reads/s", "CPU (one core)"], loop)]
     return out
 
 

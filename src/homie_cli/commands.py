@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
+import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -40,3 +43,32 @@ def dispatch(argv: list[str], subcommands: dict[str, Subcommand], run: Callable[
     if argv and argv[0] in subcommands:
         return subcommands[argv[0]].run(argv[1:])
     return run(argv)
+
+
+def exit_now(rc: int) -> None:
+    """End a console program that has finished its work, skipping the interpreter's teardown.
+
+    Everything is closed and flushed when a program's `main` returns; what is left is the
+    final garbage collection of torch, MuJoCo and Zenoh objects, which took 10-16 s under
+    load after a SIGTERM. A program must be gone within 2 s of one, so this exits at once.
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(rc)
+
+
+def console(main: Callable[[list[str] | None], int]) -> Callable[[], None]:
+    """The console-script entry point for `main`: run it, then `exit_now` with its code."""
+    def entry() -> None:
+        try:
+            rc = main(None)
+        except SystemExit as exc:  # argparse's --help and usage errors
+            rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            if not isinstance(exc.code, int) and exc.code is not None:
+                print(exc.code, file=sys.stderr)
+        exit_now(int(rc or 0))
+    return entry

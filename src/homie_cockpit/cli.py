@@ -12,7 +12,7 @@ from homie_drive.config import DriveConfig
 from homie_cockpit.inputs import INPUTS, InputError, make_input
 from homie_drive.script import shipped_scripts
 from homie_drive.lease_client import LeaseError
-from homie_cli.commands import Subcommand, dispatch, program_parser
+from homie_cli.commands import Subcommand, console, dispatch, program_parser
 from homie_cli.options import add_options, from_args
 from homie_common.keys import check_id
 from homie_common.links import describe_links, log_link_events, open_session_with_links
@@ -198,6 +198,8 @@ def _start_web(args, cockpit, session):
     web.start()
     return web, video
 
+
+entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)
 
 if __name__ == "__main__":
     sys.exit(main())

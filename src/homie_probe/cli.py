@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from homie_cli.commands import console
 from homie_common.keys import check_id
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 from homie_probe.latency import probe_latency
@@ -174,6 +175,8 @@ def plot_latency(probe, r: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
 
+
+entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -7,7 +7,7 @@ import logging
 import sys
 from typing import TYPE_CHECKING
 
-from homie_cli.commands import Subcommand, dispatch, program_parser
+from homie_cli.commands import Subcommand, console, dispatch, program_parser
 from homie_cli.options import add_options, from_args
 from homie_common.keys import RobotKeys, check_id
 from homie_common.profiles import RobotProfile, load_profile
@@ -179,6 +179,8 @@ def load_locomotion(cfg: RobotServiceConfig, profile: RobotProfile) -> LocoRunne
 
     return LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
 
+
+entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,6 +8,7 @@ import logging
 import sys
 from pathlib import Path
 
+from homie_cli.commands import console
 from homie_common.session import (
     DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session,
 )
@@ -86,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         return 3
     return 0
 
+
+entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -11,6 +11,7 @@ def test_stall_is_counted_as_one_overrun_without_catch_up_burst():
     loop.wait()
     time.sleep(0.05)  # ten periods late
     loop.wait()
+    # Floors on time only (a busier machine sleeps longer, never shorter), so load cannot fail them.
     assert loop.stats.overruns == 1 and loop.stats.max_late_ns > 40_000_000
     t = time.monotonic()
     loop.wait()  # the schedule restarted from the stall: this waits about one period

@@ -9,6 +9,7 @@ import logging
 import sys
 from pathlib import Path
 
+from homie_cli.commands import console
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 
 
@@ -97,3 +98,5 @@ class _Timed:
 
     def close(self) -> None:
         self.inner.close()
+
+policy_entry = console(policy_main)  # the console script: exits as soon as policy_main returns (homie_cli.commands.exit_now)

@@ -9,6 +9,7 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
+from homie_cli.commands import console
 from homie_common.keys import check_id
 from homie_common.profiles import load_profile
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
@@ -75,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
                                               indent=2))
     return 0
 
+
+entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -29,6 +29,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--curriculum-ratio", type=float, default=1.0, help="upper-body range, 0..1 (default 1)")
     p.add_argument("--json", type=Path, help="write per-episode results and the summary")
     p.add_argument("--plot", type=Path, help="write a PNG: per-episode errors and one episode's tracking")
+    p.add_argument("--sweep", action="store_true",
+                   help="instead of random episodes: hold each command 10 s (vx, vy, yaw, low walks), drop it to zero, "
+                        "and push the robot; writes the table, --json and --plot of that (loco/sweep.py)")
+    p.add_argument("--push-repeats", type=int, default=5, help="--sweep: each of the 8 pushes this many times (default 5)")
     p.add_argument("--squat-sweep", action="store_true",
                    help="also hold height commands 0.74 ... 0.24 m at zero velocity and report the heights reached")
     return p
@@ -108,6 +112,8 @@ def main(argv: list[str]) -> int:
         return 2
     cfg = EvalConfig(curriculum_ratio=args.curriculum_ratio)
     rng = np.random.default_rng(args.seed)
+    if args.sweep:
+        return sweep_main(args, runner, backend, rng)
     results: list[EpisodeResult] = []
     columns = (TextColumn("eval-loco"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[status]}"),
                TimeRemainingColumn())
@@ -133,4 +139,20 @@ def main(argv: list[str]) -> int:
     if args.plot:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
         plot(results, args.plot, f"eval-loco {Path(args.policy).name}: {args.episodes} episodes, seed {args.seed}")
+    return 0
+
+
+def sweep_main(args, runner, backend, rng) -> int:
+    from homie_robot.loco.sweep import plot_sweep, run_sweep, sweep_table
+
+    report = run_sweep(runner, backend, rng, push_repeats=args.push_repeats,
+                       progress=lambda line: print(line, file=sys.stderr, flush=True))
+    report["policy"], report["seed"] = str(args.policy), args.seed
+    print(sweep_table(report))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2))
+    if args.plot:
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        plot_sweep(report, args.plot, f"eval-loco --sweep {Path(args.policy).name}: held commands, last 5 s")
     return 0
