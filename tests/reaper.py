@@ -161,11 +161,6 @@ def _finish(after: int = -1) -> None:
     _report["killed"] += killed
 
 
-def tracked_pids() -> list[int]:
-    with _lock:
-        return sorted(_procs)
-
-
 @pytest.fixture(autouse=True)
 def _reap_test_processes():
     """Teardown of every test (last, as the first autouse fixture): stop what it started."""
@@ -177,8 +172,9 @@ def _reap_test_processes():
 
 def _scale_timeouts(config: pytest.Config, items: list[pytest.Item]) -> None:
     """pytest-timeout's per-test limit is a wait too: scale it like the others."""
-    if not config.pluginmanager.hasplugin("timeout"):
-        return
+    if not config.pluginmanager.hasplugin("timeout") or getattr(config, "_homie_timeouts_scaled", False):
+        return  # (the hooks may be registered twice: as `-p tests.reaper` and through tests/conftest.py)
+    config._homie_timeouts_scaled = True
     base = config.getoption("timeout", None)
     if base is None:
         base = os.environ.get("PYTEST_TIMEOUT") or config.getini("timeout") or 0
