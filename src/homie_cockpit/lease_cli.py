@@ -17,7 +17,7 @@ from homie_drive.lease_client import LeaseError, acquire, lease_request
 from homie_drive.packets import PacketBuilder
 from homie_common import qos
 from homie_common.keys import RobotKeys, check_id, source_instance
-from homie_common.lease import LeaseRequest
+from homie_common.lease import SECRET_BYTES, LeaseRequest
 from homie_common.profiles import load_profile
 from homie_common.rate import RateLoop
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
@@ -29,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="g1a")
     p.add_argument("--source-id", type=int, help="act as this source (release/transfer/engage/damp: the holder's id)")
     p.add_argument("--to", type=int, help="transfer: the source id to hand the lease to")
+    p.add_argument("--secret", metavar="HEX",
+                   help="release/transfer/engage: the lease secret `lease acquire` printed (the holder's proof)")
     p.add_argument("--name", default="lease-cli")
     p.add_argument("--wait", type=float, default=5.0, help="seconds to wait for the robot (default 5)")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
@@ -43,6 +45,9 @@ def main(argv: list[str]) -> int:
             raise ValueError(f"lease {args.op} needs --source-id (the holder's id)")
         if args.op == "transfer" and args.to is None:
             raise ValueError("lease transfer needs --to ID")
+        secret = _secret(args.secret)
+        if args.op in ("release", "transfer", "engage") and secret is None:
+            raise ValueError(f"lease {args.op} needs --secret HEX: the one `homie-cockpit lease acquire` printed")
         zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
@@ -54,7 +59,8 @@ def main(argv: list[str]) -> int:
         if args.op == "acquire":
             return _hold(session, keys, args, shutdown)
         source = args.source_id if args.source_id is not None else 0
-        reply = lease_request(session, keys, LeaseRequest(args.op, source, args.name, to=args.to), timeout=args.wait)
+        req = LeaseRequest(args.op, source, args.name, to=args.to, secret=secret)
+        reply = lease_request(session, keys, req, timeout=args.wait)
         if reply is None:
             print(f"homie-cockpit lease: error: no robot {args.robot!r} answered on {keys.lease}", file=sys.stderr)
             return 3
@@ -74,13 +80,26 @@ def _hold(session, keys: RobotKeys, args, shutdown: ShutdownSignal) -> int:
         print(f"homie-cockpit lease: error: {exc}", file=sys.stderr)
         token.undeclare()
         return 3
-    print(f"holding the lease of {keys.robot} as source {source} (epoch {reply.epoch}); Ctrl-C releases it", flush=True)
+    print(f"holding the lease of {keys.robot} as source {source} (epoch {reply.epoch}, lease secret "
+          f"{(reply.secret or b'').hex()}); Ctrl-C releases it", flush=True)
     builder = PacketBuilder(load_profile("g1"), source)
     builder.epoch = reply.epoch
     pub = qos.COMMAND.publisher(session, keys.cmd)
     loop = RateLoop(50.0, stop=shutdown.event)
     while loop.wait():
         pub.put(builder.build(TeleopFrame()))  # no VALID group: the robot keeps its targets
-    lease_request(session, keys, LeaseRequest("release", source, args.name), timeout=0.5)
+    lease_request(session, keys, LeaseRequest("release", source, args.name, secret=reply.secret), timeout=0.5)
     token.undeclare()
     return 0
+
+
+def _secret(text: str | None) -> bytes | None:
+    if text is None:
+        return None
+    try:
+        secret = bytes.fromhex(text)
+    except ValueError:
+        raise ValueError("--secret must be hexadecimal, as `lease acquire` prints it") from None
+    if len(secret) != SECRET_BYTES:
+        raise ValueError(f"--secret must be {SECRET_BYTES} bytes ({2 * SECRET_BYTES} hex digits)")
+    return secret

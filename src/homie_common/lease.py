@@ -16,6 +16,10 @@ OPS = ("acquire", "release", "transfer", "status", "engage", "damp")
 # person's or a program's name, and keeps a 4 MiB "name" from growing each state 1000-fold.
 MAX_NAME = 64
 MAX_REQUEST_BYTES = 1024
+# `acquire` answers the new holder with a random secret; every later change of that lease
+# (release, transfer, engage, a repeated acquire) must carry it, so naming a holder's id,
+# which every state message shows, is not enough to move its lease.
+SECRET_BYTES = 16
 
 
 @dataclass
@@ -25,6 +29,7 @@ class LeaseRequest:
     name: str = ""
     to: int | None = None
     auto: bool = False  # the requester is an autonomous policy: an operator may take over
+    secret: bytes | None = None  # what `acquire` answered; needed by release, transfer, engage
 
     def to_bytes(self) -> bytes:
         msg: dict[str, Any] = {"op": self.op, "source_id": self.source_id, "name": self.name}
@@ -32,7 +37,9 @@ class LeaseRequest:
             msg["to"] = self.to
         if self.auto:
             msg["auto"] = True
-        return msgpack.packb(msg)
+        if self.secret is not None:
+            msg["secret"] = self.secret
+        return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
     def from_bytes(cls, data: bytes) -> LeaseRequest:
@@ -54,7 +61,10 @@ class LeaseRequest:
         auto = m.get("auto", False)
         if not isinstance(auto, bool):
             raise ValueError("auto must be true or false")
-        return cls(op=op, source_id=sid, name=name, to=to, auto=auto)
+        secret = m.get("secret")
+        if secret is not None and (not isinstance(secret, bytes) or len(secret) != SECRET_BYTES):
+            raise ValueError(f"secret must be {SECRET_BYTES} bytes")
+        return cls(op=op, source_id=sid, name=name, to=to, auto=auto, secret=secret)
 
 
 @dataclass
@@ -64,6 +74,7 @@ class LeaseReply:
     epoch: int
     reason: str | None = None
     holder_name: str | None = None
+    secret: bytes | None = None  # only in the reply to the acquire that granted the lease
 
     def to_bytes(self) -> bytes:
         msg: dict[str, Any] = {"ok": self.ok, "holder": self.holder, "epoch": self.epoch}
@@ -71,7 +82,9 @@ class LeaseReply:
             msg["reason"] = self.reason
         if self.holder_name is not None:
             msg["holder_name"] = self.holder_name
-        return msgpack.packb(msg)
+        if self.secret is not None:
+            msg["secret"] = self.secret
+        return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
     def from_bytes(cls, data: bytes) -> LeaseReply:
@@ -88,4 +101,7 @@ class LeaseReply:
         for what, v in (("reason", reason), ("holder_name", holder_name)):
             if v is not None and not isinstance(v, str):
                 raise ValueError(f"lease reply {what} is not a string")
-        return cls(ok=m["ok"], holder=holder, epoch=epoch, reason=reason, holder_name=holder_name)
+        secret = m.get("secret")
+        if secret is not None and (not isinstance(secret, bytes) or len(secret) != SECRET_BYTES):
+            raise ValueError(f"lease reply secret is not {SECRET_BYTES} bytes")
+        return cls(ok=m["ok"], holder=holder, epoch=epoch, reason=reason, holder_name=holder_name, secret=secret)

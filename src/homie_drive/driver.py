@@ -72,6 +72,7 @@ class Driver:
         self._estop = False
         self._lock = threading.Lock()
         self.input_ended = False
+        self.secret: bytes | None = None  # the lease secret of our last granted acquire
         self._reacquiring = threading.Lock()
         self._next_reacquire = 0.0
 
@@ -80,10 +81,11 @@ class Driver:
         reply = acquire(
             self.session, self.keys, self.cfg.source_id, self.cfg.name,
             self.cfg.lease_wait_s if wait_s is None else wait_s, self.shutdown.event,
-            auto=self.cfg.auto, queue=self.cfg.queue_for_lease,
+            auto=self.cfg.auto, queue=self.cfg.queue_for_lease, secret=self.secret,
         )
         with self._lock:
             self.builder.epoch, self.holding, self._estop = reply.epoch, True, False
+            self.secret = reply.secret or self.secret
         log.info("lease acquired on %s: source %d, epoch %d", self.cfg.robot, self.cfg.source_id, reply.epoch)
         return reply
 
@@ -92,13 +94,15 @@ class Driver:
             was, self.holding = self.holding, False
         if not was:
             return None
-        return lease_request(self.session, self.keys, LeaseRequest("release", self.cfg.source_id, self.cfg.name), 0.5)
+        req = LeaseRequest("release", self.cfg.source_id, self.cfg.name, secret=self.secret)
+        return lease_request(self.session, self.keys, req, 0.5)
 
     def engage(self) -> LeaseReply | None:
         """Leave damping (after an e-stop): the robot then runs the engage gate again."""
         with self._lock:
             self._estop = False
-        return lease_request(self.session, self.keys, LeaseRequest("engage", self.cfg.source_id, self.cfg.name), 1.0)
+        req = LeaseRequest("engage", self.cfg.source_id, self.cfg.name, secret=self.secret)
+        return lease_request(self.session, self.keys, req, 1.0)
 
     def estop(self) -> LeaseReply | None:
         """Every packet from now on carries ESTOP, until `engage`; and a `damp` request over

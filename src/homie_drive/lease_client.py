@@ -36,17 +36,20 @@ def acquire(
     *,
     auto: bool = False,
     queue: bool = False,
+    secret: bytes | None = None,
 ) -> LeaseReply:
     """Acquire, retrying while the robot is not up yet or has not seen our token.
 
     With `queue`, also wait (without limit) while someone else holds the lease: a
     handover (`transfer` to us) or a release lets us in. Raises LeaseError when the robot
-    refuses for good or when no robot answered within `wait_s`.
+    refuses for good or when no robot answered within `wait_s`. The granting reply carries
+    the lease secret that every later change of the lease must show (`secret`, for an
+    acquire of a lease this process already holds).
     """
     deadline = time.monotonic() + wait_s
     last: LeaseReply | None = None
     while not stop.is_set():
-        last = lease_request(session, keys, LeaseRequest("acquire", source_id, name, auto=auto))
+        last = lease_request(session, keys, LeaseRequest("acquire", source_id, name, auto=auto, secret=secret))
         if last is not None and last.ok:
             return last
         if last is not None and last.holder is not None:

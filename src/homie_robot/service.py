@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 
 from homie_common import qos
-from homie_common.keys import RobotKeys, instance_of
+from homie_common.keys import RobotKeys
 from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
@@ -94,11 +94,11 @@ class RobotService:
             pass  # the session closed: the subscriber's channel ends
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
-        instance = instance_of(str(sample.key_expr))
+        key = str(sample.key_expr)  # the full key: another role's token with the holder's id is another token
         if sample.kind == zenoh.SampleKind.PUT:
-            self.lease.token_appeared(instance)
+            self.lease.token_appeared(key)
         else:
-            self.lease.token_gone(instance, time.monotonic_ns())
+            self.lease.token_gone(key, time.monotonic_ns())
 
     def _on_lease_change(self, lease: LeaseArbiter, why: str) -> None:
         # Called under the arbiter's lock from a Zenoh thread: record only, publish in the loop.
@@ -128,9 +128,9 @@ class RobotService:
                 sup.request_damping(f"damping requested by source {req.source_id} ({who}, {req.name or 'unnamed'})")
                 log.warning("damping requested by source %d (%s)", req.source_id, req.name)
                 return LeaseReply(True, lease.holder, lease.epoch, None, lease.holder_name or None)
-            if not lease.is_holder(req.source_id):
+            if not lease.proves_holder(req):
                 lease.counters.refused += 1
-                return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may engage")
+                return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may engage (id and lease secret)")
             ok = sup.request_engage()
             reason = None if ok else f"nothing to re-engage: mode is {sup.mode}"
             return LeaseReply(ok, lease.holder, lease.epoch, reason, lease.holder_name or None)

@@ -142,3 +142,35 @@ def test_a_second_robot_with_the_same_id_refuses_to_start(tmp_path, port):
     finally:
         rec.close()
         first.stop()
+
+
+def test_a_token_with_the_holders_id_under_another_role_lapses_nothing(tmp_path, port):
+    """The audit: declaring and undeclaring alive/<any role>/<holder id> lapsed the holder's lease."""
+    script = tmp_path / "long.txt"
+    script.write_text("0.0 height=0.74\n30.0\n")
+    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
+    rec = StateRecorder(port)
+    cp = None
+    try:
+        rec.wait_ready(proc)
+        cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--source-id", "61",
+                     "--rt-priority", "0")
+        held = rec.wait_for(lambda s: s.lease_holder == 61, timeout=30.0)
+        assert held is not None, cp.output()
+        keys = RobotKeys("g1a")
+        for role in ("viewer", "cockpit2", "policy"):
+            token = rec.session.liveliness().declare_token(keys.alive(role, source_instance(61)))
+            time.sleep(0.2)
+            token.undeclare()
+        time.sleep(scaled(0.5))
+        after = rec.latest()
+        assert after.lease_holder == 61 and after.lease_epoch == held.lease_epoch, (after.lease_holder, after.reason)
+        # Nor does a lease request naming the holder's id: release and engage need its lease secret.
+        for op in ("release", "engage"):
+            assert not lease_op(rec.session, keys, op, source=61).ok
+        assert rec.latest().lease_holder == 61
+    finally:
+        if cp is not None:
+            cp.stop()
+        rec.close()
+        proc.stop()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import threading
 import time
@@ -67,23 +68,40 @@ def test_second_cockpit_refused_and_counted_then_kill_frees_the_lease(live_robot
     assert rec.wait_for(lambda s: s.mode == "hold", timeout=1)
 
 
+def holding(port: int, source: int):
+    """`homie-cockpit lease acquire` in the background, and the lease secret it printed."""
+    holder = reaper.spawn(
+        [console_script("homie-cockpit"), "lease", "acquire", "--source-id", str(source), "--connect", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
+    )
+    line = holder.stdout.readline()
+    match = re.search(r"lease secret ([0-9a-f]{32})", line)
+    assert match, line
+    return holder, match.group(1)
+
+
 def test_transfer_hands_the_robot_to_a_waiting_cockpit(live_robot, tmp_path, port):
     _, rec, events = live_robot
     (tmp_path / "s.txt").write_text(LONG)
-    a = cockpit(port, tmp_path / "a.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "31")
-    assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 31, timeout=20), a.output()
+    a, secret = holding(port, 31)
+    assert rec.wait_for(lambda s: s.lease_holder == 31, timeout=20)
     b = cockpit(port, tmp_path / "b.log", "--input", "script", str(tmp_path / "s.txt"), "--source-id", "32",
                 "--wait-for-lease")
     time.sleep(scaled(1.0))  # b is up and waiting (it would have the lease already if it could take it)
     assert rec.latest().lease_holder == 31
-    r = lease_cli(port, "transfer", "--source-id", "31", "--to", "32")
+    # Naming the holder is not enough (the audit's finding): the transfer needs its lease secret.
+    r = lease_cli(port, "transfer", "--source-id", "31", "--to", "32", "--secret", "00" * 16)
+    assert r.returncode == 1 and "lease secret" in r.stdout, r.stdout + r.stderr
+    assert rec.latest().lease_holder == 31
+    r = lease_cli(port, "transfer", "--source-id", "31", "--to", "32", "--secret", secret)
     assert r.returncode == 0 and '"holder": 32' in r.stdout, r.stdout + r.stderr
     assert rec.wait_for(lambda s: s.mode == "teleop" and s.lease_holder == 32, timeout=10), b.output()
     # The old holder keeps sending but cannot move the robot: counted as not_owner.
     assert rec.wait_for(lambda s: s.counters["rejected"]["not_owner"] > 10, timeout=3)
     assert any("transferred to 32" in e["why"] for e in events)
-    for p in (a, b):
-        p.terminate_and_time()
+    a.terminate()
+    a.wait(timeout=scaled(5))
+    b.terminate_and_time()
 
 
 def test_operator_reclaims_from_an_autonomous_holder(live_robot, tmp_path, port):
@@ -105,22 +123,23 @@ def test_lease_cli_status_acquire_damp_engage(live_robot, tmp_path, port):
     _, rec, _ = live_robot
     r = lease_cli(port, "status")
     assert r.returncode == 0 and '"holder": null' in r.stdout
-    holder = reaper.spawn(
-        [console_script("homie-cockpit"), "lease", "acquire", "--source-id", "51", "--connect", f"tcp/127.0.0.1:{port}"],
-        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, stdin=subprocess.DEVNULL,
-    )
+    holder, secret = holding(port, 51)
     try:
         assert rec.wait_for(lambda s: s.lease_holder == 51 and s.mode == "teleop", timeout=20)
         # Anyone may stop the robot; only the holder may make it move again.
         assert lease_cli(port, "damp", "--source-id", "52").returncode == 0
         assert rec.wait_for(lambda s: s.mode == "damping" and "source 52 (a non-holder" in s.reason, timeout=2)
-        assert lease_cli(port, "engage", "--source-id", "52").returncode == 1
-        assert lease_cli(port, "engage", "--source-id", "51").returncode == 0
+        assert lease_cli(port, "engage", "--source-id", "52", "--secret", secret).returncode == 1
+        assert lease_cli(port, "engage", "--source-id", "51", "--secret", "ab" * 16).returncode == 1  # the id alone
+        assert lease_cli(port, "engage", "--source-id", "51").returncode == 2  # needs --secret
+        assert lease_cli(port, "engage", "--source-id", "51", "--secret", secret).returncode == 0
         assert rec.wait_for(lambda s: s.mode == "teleop", timeout=5)
         assert lease_cli(port, "damp", "--source-id", "51").returncode == 0
         assert rec.wait_for(lambda s: s.mode == "damping" and "(the holder" in s.reason, timeout=2)
-        assert lease_cli(port, "engage", "--source-id", "51").returncode == 0
+        assert lease_cli(port, "engage", "--source-id", "51", "--secret", secret).returncode == 0
         assert rec.wait_for(lambda s: s.mode == "teleop", timeout=5)
+        assert lease_cli(port, "release", "--source-id", "51", "--secret", "ab" * 16).returncode == 1
+        assert rec.latest().lease_holder == 51
         assert lease_cli(port, "release").returncode == 2  # needs --source-id
     finally:
         holder.terminate()

@@ -86,7 +86,7 @@ def test_rejected_packet_never_changes_latest(g1):
 def test_new_epoch_resets_sequence_window(g1):
     intake, lease = holder_intake(g1)
     assert intake.offer(pkt(1000)) is None
-    lease.handle(LeaseRequest("release", 11))
+    assert lease.handle(LeaseRequest("release", 11, secret=lease._secret)).ok
     assert lease.handle(LeaseRequest("acquire", 11)).ok
     assert intake.offer(pkt(0, epoch=lease.epoch)) is None  # a restarted cockpit starts at 0
 

@@ -15,7 +15,7 @@ def test_acquire_free_lease_bumps_epoch():
     a = arbiter(1)
     r = a.handle(LeaseRequest("acquire", 1, "op1"))
     assert r.ok and r.holder == 1 and r.epoch == 1 and r.holder_name == "op1"
-    again = a.handle(LeaseRequest("acquire", 1, "op1"))
+    again = a.handle(LeaseRequest("acquire", 1, "op1", secret=r.secret))
     assert again.ok and again.epoch == 1  # no change, no bump
 
 
@@ -35,18 +35,45 @@ def test_acquire_needs_liveliness_token():
 
 def test_release_only_by_holder():
     a = arbiter(1, 2)
-    a.handle(LeaseRequest("acquire", 1))
-    assert not a.handle(LeaseRequest("release", 2)).ok
-    r = a.handle(LeaseRequest("release", 1))
+    secret = a.handle(LeaseRequest("acquire", 1)).secret
+    assert not a.handle(LeaseRequest("release", 2, secret=secret)).ok
+    r = a.handle(LeaseRequest("release", 1, secret=secret))
     assert r.ok and r.holder is None and r.epoch == 2
 
 
 def test_transfer_to_live_source():
     a = arbiter(1, 2)
-    a.handle(LeaseRequest("acquire", 1))
-    assert not a.handle(LeaseRequest("transfer", 1, to=3)).ok
-    r = a.handle(LeaseRequest("transfer", 1, to=2))
+    secret = a.handle(LeaseRequest("acquire", 1)).secret
+    assert not a.handle(LeaseRequest("transfer", 1, to=3, secret=secret)).ok
+    r = a.handle(LeaseRequest("transfer", 1, to=2, secret=secret))
     assert r.ok and r.holder == 2 and r.epoch == 2
+    claimed = a.handle(LeaseRequest("acquire", 2))  # the new holder claims it and gets its own secret
+    assert claimed.ok and claimed.secret not in (None, secret)
+    assert not a.handle(LeaseRequest("release", 1, secret=secret)).ok
+
+
+def test_naming_the_holders_id_is_not_enough_to_move_its_lease():
+    """The audit's finding: anyone could release or transfer by sending the holder's source id."""
+    a = arbiter(1, 2)
+    secret = a.handle(LeaseRequest("acquire", 1)).secret
+    assert len(secret) == 16
+    for req in (LeaseRequest("release", 1), LeaseRequest("transfer", 1, to=2), LeaseRequest("acquire", 1),
+                LeaseRequest("release", 1, secret=bytes(16)), LeaseRequest("transfer", 1, to=2, secret=bytes(16))):
+        r = a.handle(req)
+        assert not r.ok and r.secret is None, req
+    assert a.holder == 1 and a.epoch == 1
+    assert a.handle(LeaseRequest("release", 1, secret=secret)).ok
+
+
+def test_another_token_with_the_holders_id_lapses_nothing():
+    """The audit's finding: declaring and dropping alive/<any role>/<holder id> lapsed the lease."""
+    a = LeaseArbiter()
+    a.token_appeared("homie/g1a/alive/cockpit/1")
+    assert a.handle(LeaseRequest("acquire", 1)).ok
+    a.token_appeared("homie/g1a/alive/viewer/1")
+    assert not a.token_gone("homie/g1a/alive/viewer/1")
+    assert a.holder == 1 and a.epoch == 1
+    assert a.token_gone("homie/g1a/alive/cockpit/1") and a.holder is None
 
 
 def test_holder_token_gone_lapses_lease():
@@ -120,10 +147,10 @@ def test_refusals_are_counted_and_changes_reported():
     a = LeaseArbiter(on_change=lambda arb, why: changes.append((arb.holder, arb.epoch, why)))
     a.token_appeared("1")
     a.token_appeared("2")
-    a.handle(LeaseRequest("acquire", 1, "op1"))
+    secret = a.handle(LeaseRequest("acquire", 1, "op1")).secret
     a.handle(LeaseRequest("acquire", 2))
-    a.handle(LeaseRequest("release", 2))
-    a.handle(LeaseRequest("transfer", 1, to=2))
+    a.handle(LeaseRequest("release", 2, secret=secret))
+    a.handle(LeaseRequest("transfer", 1, to=2, secret=secret))
     a.token_gone("2")
     assert a.counters.refused == 2 and a.counters.transfers == 1 and a.counters.lapsed == 1
     assert [c[:2] for c in changes] == [(1, 1), (2, 2), (None, 3)]
