@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 from homie_drive.config import random_source_id
 from homie_drive.frame import TeleopFrame
@@ -60,7 +61,10 @@ def main(argv: list[str]) -> int:
             return _hold(session, keys, args, shutdown)
         source = args.source_id if args.source_id is not None else 0
         req = LeaseRequest(args.op, source, args.name, to=args.to, secret=secret)
-        reply = lease_request(session, keys, req, timeout=args.wait)
+        if args.op == "damp":
+            reply = _damp(session, keys, req, args.wait, shutdown)
+        else:
+            reply = lease_request(session, keys, req, timeout=args.wait)
         if reply is None:
             print(f"homie-cockpit lease: error: no robot {args.robot!r} answered on {keys.lease}", file=sys.stderr)
             return 3
@@ -91,6 +95,24 @@ def _hold(session, keys: RobotKeys, args, shutdown: ShutdownSignal) -> int:
     lease_request(session, keys, LeaseRequest("release", source, args.name, secret=reply.secret), timeout=0.5)
     token.undeclare()
     return 0
+
+
+def _damp(session, keys: RobotKeys, req: LeaseRequest, wait_s: float, shutdown: ShutdownSignal):
+    """Damp as a source the robot can see: declare our token, then ask until the robot has seen it."""
+    token = session.liveliness().declare_token(keys.alive("cockpit", source_instance(req.source_id)))
+    try:
+        deadline = time.monotonic() + wait_s
+        reply = None
+        while not shutdown.is_set():
+            reply = lease_request(session, keys, req, timeout=min(1.0, wait_s))
+            if reply is not None and (reply.ok or "liveliness" not in (reply.reason or "")):
+                return reply
+            if time.monotonic() > deadline:
+                return reply
+            shutdown.wait(0.05)
+        return reply
+    finally:
+        token.undeclare()
 
 
 def _secret(text: str | None) -> bytes | None:

@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 
 from homie_common import qos
-from homie_common.keys import RobotKeys
+from homie_common.keys import RobotKeys, source_instance
 from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
@@ -34,6 +34,23 @@ from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
 
 log = logging.getLogger("homie.robot")
+DAMP_PER_S = 20  # damp requests the robot answers per second, from everyone together
+
+
+class TokenBucket:
+    """At most `rate` takes a second on average, bursts of up to `rate`."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate, self.tokens, self.t = float(rate), float(rate), None
+
+    def take(self, now_s: float) -> bool:
+        if self.t is not None:
+            self.tokens = min(self.rate, self.tokens + (now_s - self.t) * self.rate)
+        self.t = now_s
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
 
 
 class RobotService:
@@ -61,6 +78,7 @@ class RobotService:
         )
         self._ticks = 0
         self._latency: dict[str, int] = {"n": 0}
+        self._damp_budget = TokenBucket(DAMP_PER_S)
 
     # ---- Zenoh side -------------------------------------------------------------------
     def _declare(self) -> None:
@@ -122,8 +140,17 @@ class RobotService:
             lease = self.lease
             sup = self.controller.supervisor
             if req.op == "damp":
-                # Anyone may stop the robot, as anyone near a machine may press its e-stop: a
-                # second operator watching must not need the lease. Only the holder re-engages.
+                # Anyone who can be seen may stop the robot, as anyone near a machine may press
+                # its e-stop: a second operator watching must not need the lease. Only the
+                # holder re-engages. Seen: a liveliness token for the source; and at most
+                # DAMP_PER_S requests a second in all, so a storm of them costs the loop nothing.
+                if source_instance(req.source_id) not in lease.alive:
+                    lease.counters.refused += 1
+                    return LeaseReply(False, lease.holder, lease.epoch,
+                                      "damp needs a liveliness token for its source (homie/<robot>/alive/<role>/<id>)")
+                if not self._damp_budget.take(time.monotonic()):
+                    lease.counters.refused += 1
+                    return LeaseReply(False, lease.holder, lease.epoch, f"more than {DAMP_PER_S} damp requests a second")
                 who = "the holder" if lease.is_holder(req.source_id) else "a non-holder"
                 sup.request_damping(f"damping requested by source {req.source_id} ({who}, {req.name or 'unnamed'})")
                 log.warning("damping requested by source %d (%s)", req.source_id, req.name)

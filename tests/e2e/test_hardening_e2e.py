@@ -103,8 +103,14 @@ def test_a_damp_with_a_huge_name_is_refused_and_the_state_stays_small(tmp_path, 
         keys = RobotKeys("g1a")
         reply = lease_op(rec.session, keys, "damp", source=4242, name="x" * (4 << 20))
         assert not reply.ok and "bad request" in (reply.reason or "")
-        ok = lease_op(rec.session, keys, "damp", source=4242, name="a person")  # a short name still stops it
-        assert ok.ok
+        unseen = lease_op(rec.session, keys, "damp", source=4242, name="a person")
+        assert not unseen.ok and "liveliness token" in unseen.reason  # damp is open to whoever can be seen
+        token = rec.session.liveliness().declare_token(keys.alive("viewer", source_instance(4242)))
+        deadline = time.monotonic() + scaled(5.0)
+        while not (ok := lease_op(rec.session, keys, "damp", source=4242, name="a person")).ok:
+            assert time.monotonic() < deadline, ok.reason  # the robot has not seen the token yet
+            time.sleep(0.05)
+        token.undeclare()
         state = rec.wait_for(lambda s: s.mode == "damping", timeout=5.0)
         assert state is not None and len(state.to_bytes()) < 64 * 1024
     finally:
@@ -172,5 +178,28 @@ def test_a_token_with_the_holders_id_under_another_role_lapses_nothing(tmp_path,
     finally:
         if cp is not None:
             cp.stop()
+        rec.close()
+        proc.stop()
+
+
+def test_a_storm_of_damp_requests_is_rate_limited(tmp_path, port):
+    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(proc)
+        keys = RobotKeys("g1a")
+        token = rec.session.liveliness().declare_token(keys.alive("viewer", source_instance(4343)))
+        time.sleep(scaled(0.5))
+        payload = LeaseRequest("damp", 4343, "storm").to_bytes()
+        # All 200 sent before any answer is read: a burst, whatever the machine's speed.
+        pending = [rec.session.get(keys.lease, payload=payload, timeout=scaled(5.0)) for _ in range(200)]
+        replies = [LeaseReply.from_bytes(r.ok.payload.to_bytes()) for handler in pending for r in handler if r.ok]
+        assert len(replies) == 200
+        refused = [r for r in replies if not r.ok]
+        assert any(r.ok for r in replies) and refused
+        assert all("damp requests a second" in r.reason for r in refused), {r.reason for r in refused}
+        assert proc.p.poll() is None
+        token.undeclare()
+    finally:
         rec.close()
         proc.stop()
