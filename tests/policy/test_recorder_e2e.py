@@ -126,3 +126,14 @@ def test_two_driven_stretches_become_two_episodes_then_a_kill_loses_nothing_save
     info = json.loads((out / "meta/info.json").read_text())
     assert info["total_episodes"] == 3 and info["splits"] == {"train": "0:3"}
     assert pq.read_table(out / "data/chunk-000/file-002.parquet").to_pydict()["index"][0] == total
+
+
+def test_a_recorder_that_never_sees_a_robot_says_so_and_fails(tmp_path):
+    from tests.conftest import free_port
+
+    rec = recorder(free_port(), tmp_path / "data", tmp_path / "record.log", "--duration", "3")
+    try:
+        assert rec.wait(timeout=60) == 1, rec.output()
+        assert "no state from robot 'g1a' arrived" in rec.output()
+    finally:
+        rec.stop()

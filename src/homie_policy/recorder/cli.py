@@ -74,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(json.dumps({**asdict(stats), "total_episodes": len(recorder.writer.episodes)},
                                               indent=2))
+    if not stats.robot_seen:
+        print(f"homie-record: error: no state from robot {args.robot!r} arrived (is homie-robot running, "
+              "and --connect pointing at it?); nothing was recorded", file=sys.stderr)
+        return 1
     return 0
 
 

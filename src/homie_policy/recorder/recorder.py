@@ -44,6 +44,7 @@ class RecorderStats:
     skipped_stale: int = 0  # driving, but state, command or image was missing or old
     saved_episodes: int = 0
     saved_frames: int = 0
+    robot_seen: bool = False  # a fresh state from the robot arrived at least once
 
 
 class Recorder:
@@ -68,6 +69,7 @@ class Recorder:
         st = self.states.latest()
         if st is None or now - st.t_mono > self.cfg.fresh_s:
             return False, None
+        self.stats.robot_seen = True
         state = st.value
         self.frames.check(state)
         driving = state.mode in self.cfg.segment.modes and state.lease_holder is not None
