@@ -115,11 +115,18 @@ def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, po
         time.sleep(scaled(0.5))  # long enough for them to have arrived, were they let through
         c = rec.latest().counters
         assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0  # dropped before validation
+        # While the operator drives, the viewer hears none of its packets nor its lease traffic.
+        overheard: list[str] = []
+        spies = [rec.session.declare_subscriber(RobotKeys("g1a").cmd, lambda s: overheard.append("cmd")),
+                 rec.session.declare_subscriber("homie/g1a/lease", lambda s: overheard.append("lease"))]
         good = localize("cockpit-mtls.json5", tmp_path / "good.json5", port, certs)
         rc, out, stats = cockpit_run(tmp_path, good, "operator")
         assert rc == 0, out
         final = rec.wait_for(lambda s: s.mode == "hold" and s.counters["accepted"] > 0, timeout=3)
         assert final is not None and final.counters["accepted"] >= 0.99 * stats["sent"]
+        assert stats["sent"] > 100 and overheard == [], overheard[:5]
+        for spy in spies:
+            spy.undeclare()
     finally:
         rec.close()
         robot.stop()
