@@ -223,3 +223,13 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 
 
 atexit.register(_finish)  # pytest died before sessionfinish, or a helper was used outside pytest
+
+
+def _interrupt_on_sigterm(signum: int, frame: object) -> None:
+    """A SIGTERM to pytest (a CI timeout, a `kill`) unwinds it like Ctrl-C: teardown and
+    sessionfinish run and stop what the tests started, instead of leaving them behind."""
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+    signal.signal(signal.SIGTERM, _interrupt_on_sigterm)
