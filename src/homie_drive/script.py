@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from homie_cli.named import resolve_named, shipped_names
 from homie_drive.frame import InputError, TeleopFrame
 from homie_common.profiles import RobotProfile
 
@@ -188,15 +189,12 @@ SHIPPED_DIR = Path(__file__).with_name("scripts")
 
 def shipped_scripts() -> list[str]:
     """The names of the scripts that ship with homie."""
-    return sorted(p.stem for p in SHIPPED_DIR.glob("*.txt"))
+    return shipped_names(SHIPPED_DIR, ".txt")
 
 
 def resolve_script(path: str | Path) -> Path:
     """`path` if it names a file; else the shipped script of that name (`wave`, `wave.txt`)."""
-    p = Path(path)
-    if p.is_file() or p.parent != Path("."):
-        return p
-    shipped = SHIPPED_DIR / (p.name if p.suffix == ".txt" else f"{p.name}.txt")
-    if shipped.is_file():
-        return shipped
-    raise InputError(f"no script file {path} and no shipped script of that name (shipped: {', '.join(shipped_scripts())})")
+    try:
+        return resolve_named(path, SHIPPED_DIR, ".txt", "script")
+    except FileNotFoundError as exc:
+        raise InputError(str(exc)) from None

@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
+from homie_cli.named import resolve_named
+
 
 @dataclass
 class SimConfig:
@@ -235,15 +237,8 @@ CONFIGS_DIR = Path(__file__).with_name("configs")
 
 
 def resolve_config(path: str | Path) -> Path:
-    """`path` if it names a file, else the shipped config of that name (`g1`, `g1_paper`, `tiny`)."""
-    p = Path(path)
-    if p.is_file() or p.parent != Path("."):
-        return p
-    shipped = CONFIGS_DIR / (p.name if p.suffix == ".toml" else f"{p.name}.toml")
-    if shipped.is_file():
-        return shipped
-    names = ", ".join(sorted(c.stem for c in CONFIGS_DIR.glob("*.toml")))
-    raise OSError(f"no config file {path} and no shipped config of that name (shipped: {names})")
+    """`path` if it names a file, else the shipped config of that name (`g1`, `g1_track`, `g1_paper`, `tiny`)."""
+    return resolve_named(path, CONFIGS_DIR, ".toml", "config")
 
 
 def load_config(path: str | Path) -> TrainConfig:

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from homie_cli.commands import console
+from homie_cli.options import add_options, given
 from homie_common.session import (
     DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session,
 )
@@ -20,19 +21,10 @@ log = logging.getLogger("homie.video")
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-video", description="Publish a robot camera as JPEG frames over Zenoh.")
-    p.add_argument("--robot", default="g1a", help="robot id (default g1a)")
-    p.add_argument(
-        "--source", default="pattern", metavar="NAME[:ARG]",
-        help=f"camera source: {' | '.join(SOURCES)}; v4l2 takes a device (v4l2:/dev/video0), "
-        "realsense an optional serial (default pattern)",
-    )
-    p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT (default 640x480)")
-    p.add_argument("--fps", type=float, default=30.0, help="capture rate (default 30)")
-    p.add_argument("--quality", type=int, default=80, help="JPEG quality 1..100 (default 80)")
-    p.add_argument("--camera", default="head", help="camera id in the key homie/<robot>/video/<camera> (default head)")
-    p.add_argument(
-        "--retry", type=float, default=1.0, help="seconds between attempts to open a missing camera (default 1)"
-    )
+    add_options(p, VideoConfig)
+    p.add_argument("--size", default=f"{VideoConfig.width}x{VideoConfig.height}", metavar="WIDTHxHEIGHT",
+                   help=f"image size (default {VideoConfig.width}x{VideoConfig.height})")
+    p.epilog = f"sources: {' | '.join(SOURCES)}; v4l2 takes a device (v4l2:/dev/video0), realsense an optional serial"
     p.add_argument("--json", type=Path, metavar="FILE", help="write a JSON summary of what was published on exit")
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
@@ -48,10 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         width, height = parse_size(args.size)
-        cfg = VideoConfig(
-            robot=args.robot, source=args.source, width=width, height=height, fps=args.fps,
-            quality=args.quality, camera=args.camera, retry_s=args.retry,
-        )
+        cfg = VideoConfig(**given(VideoConfig, args), width=width, height=height)
         name, _ = split_spec(cfg.source)
         if name not in SOURCES:
             raise SourceError(f"unknown source {name!r} (available: {', '.join(SOURCES)})")

@@ -1,10 +1,11 @@
-"""Typed configuration of the video service; the command line fills it."""
+"""Typed configuration of the video service: the one place its defaults live; the command line is built from it."""
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+from homie_cli.options import opt
 from homie_common.keys import check_id
 
 _SIZE = re.compile(r"^(\d+)x(\d+)$")
@@ -23,14 +24,15 @@ def parse_size(text: str) -> tuple[int, int]:
 
 @dataclass
 class VideoConfig:
-    robot: str = "g1a"
-    source: str = "pattern"  # a SOURCES name, optionally `name:arg` (v4l2:/dev/video0)
-    width: int = 640
+    robot: str = field(default="g1a", metadata=opt("robot id", metavar="ID"))
+    # a SOURCES name, optionally `name:arg` (v4l2:/dev/video0); the help lists the names
+    source: str = field(default="pattern", metadata=opt("camera source NAME[:ARG]", metavar="NAME[:ARG]"))
+    width: int = 640  # --size WIDTHxHEIGHT sets both
     height: int = 480
-    fps: float = 30.0
-    quality: int = 80  # JPEG quality, 1..100
-    camera: str = "head"
-    retry_s: float = 1.0  # a missing camera is tried again this often
+    fps: float = field(default=30.0, metadata=opt("capture rate", unit="Hz"))
+    quality: int = field(default=80, metadata=opt("JPEG quality, 1..100"))
+    camera: str = field(default="head", metadata=opt("camera id in the key homie/<robot>/video/<camera>"))
+    retry_s: float = field(default=1.0, metadata=opt("a missing camera is tried again this often", flag="--retry", unit="s"))
 
     def __post_init__(self) -> None:
         check_id("robot", self.robot)
