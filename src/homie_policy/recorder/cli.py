@@ -10,6 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from homie_cli.commands import console
+from homie_cli.options import add_options, from_args
 from homie_common.keys import check_id
 from homie_common.profiles import load_profile
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
@@ -29,16 +30,14 @@ def _size(text: str) -> tuple[int, int]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-record", description=__doc__)
     p.add_argument("--out", type=Path, required=True, help="dataset folder (created, or extended if it exists)")
-    p.add_argument("--task", default="teleoperation", help="what the operator is doing, stored per episode")
-    p.add_argument("--robot", default="g1a")
+    add_options(p, RecorderConfig)
+    add_options(p, SegmentConfig)
     p.add_argument("--profile", default="g1", help="robot profile (default g1)")
-    p.add_argument("--fps", type=int, default=10, help="frames per second (default 10, the paper's)")
-    p.add_argument("--camera", default="head")
-    p.add_argument("--size", type=_size, default=(640, 480), help="stored image size WIDTHxHEIGHT (default 640x480)")
-    p.add_argument("--episodes", type=int, help="stop after this many saved episodes")
-    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    w, h = RecorderConfig.size
+    p.add_argument("--size", type=_size, default=(w, h), metavar="WIDTHxHEIGHT",
+                   help=f"stored image size (default {w}x{h})")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after this many seconds (default: until stopped)")
     p.add_argument("--include-auto", action="store_true", help="also record while a policy (SOURCE_AUTO) drives")
-    p.add_argument("--min-frames", type=int, default=10, help="drop shorter episodes (default 10)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write what was recorded as JSON on exit")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
     return p
@@ -49,9 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
     modes = ("teleop", "auto") if args.include_auto else ("teleop",)
     try:
-        check_id("robot", args.robot)
-        cfg = RecorderConfig(robot=args.robot, task=args.task, fps=args.fps, camera=args.camera, size=args.size,
-                             episodes=args.episodes, segment=SegmentConfig(modes=modes, min_frames=args.min_frames))
+        cfg = from_args(RecorderConfig, args, size=args.size, segment=from_args(SegmentConfig, args, modes=modes))
+        check_id("robot", cfg.robot)
         profile = load_profile(args.profile)
         shutdown = ShutdownSignal().install()
         session = open_session(ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT))
@@ -62,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         recorder = Recorder(cfg, profile, session, args.out)
         logging.getLogger("homie.record").info("recording %s into %s (%d episodes there), task %r",
-                                               args.robot, args.out, len(recorder.writer.episodes), args.task)
+                                               cfg.robot, args.out, len(recorder.writer.episodes), cfg.task)
         stats = recorder.run(shutdown.event, args.duration)
     except (DatasetError, ValueError) as exc:
         print(f"homie-record: error: {exc}", file=sys.stderr)
@@ -75,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({**asdict(stats), "total_episodes": len(recorder.writer.episodes)},
                                               indent=2))
     if not stats.robot_seen:
-        print(f"homie-record: error: no state from robot {args.robot!r} arrived (is homie-robot running, "
+        print(f"homie-record: error: no state from robot {cfg.robot!r} arrived (is homie-robot running, "
               "and --connect pointing at it?); nothing was recorded", file=sys.stderr)
         return 1
     return 0

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from homie_cli.options import opt
 from homie_policy.recorder.dataset import Episode
 
 
@@ -20,7 +21,7 @@ from homie_policy.recorder.dataset import Episode
 class SegmentConfig:
     modes: tuple[str, ...] = ("teleop",)
     end_after_s: float = 0.5
-    min_frames: int = 10
+    min_frames: int = field(default=10, metadata=opt("drop shorter episodes", metavar="N"))
     max_frames: int | None = None  # split long sessions; None: no limit
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import zenoh
 
+from homie_cli.options import opt
 from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
@@ -23,14 +24,14 @@ log = logging.getLogger("homie.record")
 
 @dataclass(frozen=True)
 class RecorderConfig:
-    robot: str = "g1a"
-    task: str = "teleoperation"
-    fps: int = 10  # the paper's π_auto data rate
-    camera: str = "head"
-    size: tuple[int, int] = (640, 480)  # width, height stored; frames of another size are resized
+    robot: str = field(default="g1a", metadata=opt("robot id", metavar="ID"))
+    task: str = field(default="teleoperation", metadata=opt("what the operator is doing, stored per episode"))
+    fps: int = field(default=10, metadata=opt("frames per second (the paper's π_auto data rate)", unit="Hz"))
+    camera: str = field(default="head", metadata=opt("camera id"))
+    size: tuple[int, int] = (640, 480)  # width, height stored; frames of another size are resized (--size)
     fresh_s: float = 0.25  # state and command older than this: the tick is skipped
     frame_fresh_s: float = 0.5  # and a camera frame older than this
-    episodes: int | None = None  # stop after this many saved episodes
+    episodes: int | None = field(default=None, metadata=opt("stop after this many saved episodes", metavar="N"))
     segment: SegmentConfig = SegmentConfig()
 
     def video_key(self) -> str:
