@@ -26,8 +26,13 @@ BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
 
 @pytest.fixture
 def stack(tmp_path, port):
-    """A sim robot and a pattern video service on one Zenoh endpoint, plus a state recorder."""
-    r = robot(port, tmp_path / "robot.log")
+    """A sim robot and a pattern video service on one Zenoh endpoint, plus a state recorder.
+
+    The robot stands in its harness (`--policy none`): these tests are about the page, and
+    a limp G1 in damping without one tips over if the engage comes late (seen on a loaded
+    machine: the engage worked, then the fall detector put it back in damping).
+    """
+    r = robot(port, tmp_path / "robot.log", "--policy", "none")
     rec = StateRecorder(port)
     video = Proc([console_script("homie-video"), "--robot", "g1a", "--source", "pattern", "--connect",
                   f"tcp/127.0.0.1:{port}"], tmp_path / "video.log")
