@@ -2,7 +2,7 @@
 
 Code, configs and docs cite markdown pages (`docs/devices.md §4.2`, `[protocol.md](protocol.md)`).
 A citation of a page that is not in the repository, or of a section the page does not have,
-sends a reader nowhere, which is how the design notes' names (PROTOCOL.md and the like)
+sends a reader nowhere, which is how the names of design notes that were never in the repository
 lingered here after the notes themselves had gone. Resolution:
 
 - a markdown link `[text](target)` is relative to the citing file's folder, as a renderer

@@ -1,13 +1,12 @@
 """The released HOMIE G1 checkpoint on our MuJoCo G1 (the behaviour docs/locomotion.md states).
 
-Test data only (CC BY-NC-SA, `../shared/third_party/homie/`): on a machine without it
+Test data only (CC BY-NC-SA, not shipped; `HOMIE_DEPLOY_ONNX`, tests/homie_checkpoint.py): on a machine without it
 these tests skip, saying so; the runner itself is covered by tests that need no weights.
 """
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,9 +16,9 @@ from homie_robot.loco.evaluate import (EvalConfig, UpperBodySampler, evaluation_
                                        squat_sweep)
 from homie_robot.loco.runner import LocoRunner
 
-CKPT = Path(__file__).resolve().parents[3] / "shared" / "third_party" / "homie" / "deploy.onnx"
+from tests.homie_checkpoint import CKPT, SKIP_REASON  # noqa: E402
 pytestmark = pytest.mark.skipif(
-    not CKPT.is_file(), reason=f"HOMIE's released checkpoint (non-commercial test data) is not at {CKPT}"
+    not CKPT.is_file(), reason=SKIP_REASON
 )
 pytest.importorskip("onnxruntime", reason="ONNX checkpoints need the onnx extra: pip install -e '.[onnx]'")
 

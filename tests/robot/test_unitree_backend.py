@@ -11,7 +11,7 @@ from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.backends.unitree_g1 import SdkMissing, UnitreeG1Backend, load_unitree_sdk
 from tests.robot.fake_unitree import Bus, FakeG1
-from tests.robot.test_loco_homie import CKPT
+from tests.homie_checkpoint import CKPT, SKIP_REASON
 
 
 @pytest.fixture
@@ -60,7 +60,7 @@ def test_missing_sdk_names_what_to_install(monkeypatch):
         make_backend("unitree", None, BackendOptions())
 
 
-@pytest.mark.skipif(not CKPT.is_file(), reason=f"HOMIE's released checkpoint (test data) is not at {CKPT}")
+@pytest.mark.skipif(not CKPT.is_file(), reason=SKIP_REASON)
 def test_homie_policy_walks_through_the_sdk_messages(g1):
     pytest.importorskip("onnxruntime", reason="needs the onnx extra")
     from homie_robot.loco.runner import LocoRunner

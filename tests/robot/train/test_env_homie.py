@@ -2,20 +2,19 @@
 
 If the env's observation layout, scales, gains or height definition drifted from the
 runner's, this policy (trained elsewhere on the same interface) would fall at once. Test
-data only (CC BY-NC-SA, `../shared/third_party/homie/`): skips without it.
+data only (CC BY-NC-SA, not shipped; `HOMIE_DEPLOY_ONNX`, tests/homie_checkpoint.py): skips without it.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
 from homie_train_loco.config import TrainConfig
 from homie_train_loco.env import VecEnv
 
-CKPT = Path(__file__).resolve().parents[4] / "shared" / "third_party" / "homie" / "deploy.onnx"
-pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=f"HOMIE's released checkpoint is not at {CKPT}")
+from tests.homie_checkpoint import CKPT, SKIP_REASON  # noqa: E402
+pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=SKIP_REASON)
 ort = pytest.importorskip("onnxruntime", reason="needs the onnx extra: pip install -e '.[onnx]'")
 
 
