@@ -49,6 +49,13 @@ class EnvConfig:
     yaw: tuple[float, float] = (-0.8, 0.8)
     height: tuple[float, float] = (0.24, 0.74)
     walk_height: float = 0.74
+    # Not in the paper (docs/research-log.md, "dead zones"): of the walking commands, this share moves
+    # along one axis only (vx, vy or yaw, drawn evenly; the other two zero), so turning in place,
+    # stepping sideways and a crawl are asked for on their own and not only inside a combined walk.
+    single_axis_fraction: float = 0.0
+    # Share of walking commands at a squat height drawn from walk_heights instead of walk_height.
+    squat_walk_fraction: float = 0.0
+    walk_heights: tuple[float, float] = (0.5, 0.74)
     # Share of episodes that start as a squat, crouched at the commanded height (crouch.py);
     # 0 in the paper's recipe. Their base velocity is scaled by crouch_base_vel.
     crouch_start_fraction: float = 0.0
@@ -237,13 +244,33 @@ CONFIGS_DIR = Path(__file__).with_name("configs")
 
 
 def resolve_config(path: str | Path) -> Path:
-    """`path` if it names a file, else the shipped config of that name (`g1`, `g1_track`, `g1_paper`, `tiny`)."""
+    """`path` if it names a file, else the shipped config of that name (`g1`, `g1_cmd`, `g1_track`, `g1_paper`, `tiny`)."""
     return resolve_named(path, CONFIGS_DIR, ".toml", "config")
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _load_raw(path: Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The file's tables over those of the config it `extends` (a file or a shipped name), so a
+    fine-tune states only what it changes."""
+    if path in seen:
+        raise ValueError(f"{path.name}: extends itself through {' -> '.join(p.name for p in seen)}")
+    raw = tomllib.loads(path.read_text())
+    base = raw.pop("extends", None)
+    if base is None:
+        return raw
+    base_path = Path(base) if Path(base).is_absolute() else path.parent / base
+    return _merge(_load_raw(resolve_config(base_path if base_path.is_file() else base), (*seen, path)), raw)
 
 
 def load_config(path: str | Path) -> TrainConfig:
     path = resolve_config(path)
-    return _build(TrainConfig, tomllib.loads(path.read_text()), path.name)
+    return _build(TrainConfig, _load_raw(path), path.name)
 
 
 def from_dict(raw: dict[str, Any]) -> TrainConfig:
