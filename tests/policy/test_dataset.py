@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 
+import av
 import cv2
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from homie_policy.recorder import videofile
 from homie_policy.recorder.dataset import DatasetError, DatasetSpec, Episode, LeRobotWriter
 
 SPEC = DatasetSpec(10, "unitree_g1", {"observation.state": ["a", "b"], "action": ["x", "y", "z"]},
@@ -47,18 +49,25 @@ def test_episodes_read_back_with_continuous_indices_and_exact_stats(tmp_path):
     assert stats["action"]["count"] == [19] and np.array(stats["observation.images.head"]["mean"]).shape == (3, 1, 1)
 
 
-def test_video_has_one_frame_per_row(tmp_path):
-    w = LeRobotWriter(tmp_path, SPEC)
+@pytest.mark.parametrize("codec", ["h264", "av1"])
+def test_video_has_one_frame_per_row_in_the_codec_asked_for(tmp_path, codec):
+    w = LeRobotWriter(tmp_path, DatasetSpec(SPEC.fps, SPEC.robot_type, SPEC.vectors, SPEC.cameras, codec))
     w.append(episode(15, 2))
-    cap = cv2.VideoCapture(str(tmp_path / "videos/observation.images.head/chunk-000/file-000.mp4"))
-    frames = []
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        frames.append(f)
+    path = tmp_path / "videos/observation.images.head/chunk-000/file-000.mp4"
+    with av.open(str(path)) as container:
+        assert container.streams.video[0].codec_context.name in {"h264": ("h264",), "av1": ("libdav1d", "av1")}[codec]
+    frames = list(videofile.decode(path))
     assert len(frames) == 15 and frames[0].shape == (48, 64, 3)
     assert abs(float(frames[3].mean()) - 21) < 3  # the 4th frame's grey level came through the codec
+    info = json.loads((tmp_path / "meta/info.json").read_text())
+    assert info["features"]["observation.images.head"]["info"]["video.codec"] == codec
+    if codec == "h264":  # OpenCV's own decoder reads it too
+        assert cv2.VideoCapture(str(path)).read()[0]
+
+
+def test_an_unknown_codec_is_refused_by_name(tmp_path):
+    with pytest.raises(ValueError, match="unknown video codec 'mpeg4' \\(known: h264, av1\\)"):
+        LeRobotWriter(tmp_path, DatasetSpec(SPEC.fps, SPEC.robot_type, SPEC.vectors, SPEC.cameras, "mpeg4"))
 
 
 def test_jpeg_frames_of_another_size_are_decoded_and_resized_when_written(tmp_path):

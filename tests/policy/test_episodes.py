@@ -18,14 +18,36 @@ def test_episode_spans_the_driving_and_ends_after_the_pause():
     assert ep is not None and ep.length == 10 and ep.vectors["action"][:, 0].tolist() == list(range(10))
 
 
-def test_incomplete_frames_while_driving_keep_it_open_and_a_short_one_is_dropped():
-    seg = Segmenter(SegmentConfig(end_after_s=0.2, min_frames=3), "t")
+def test_a_short_hiccup_keeps_the_episode_and_a_short_one_is_dropped():
+    seg = Segmenter(SegmentConfig(end_after_s=0.2, min_frames=3), "t", period_s=0.1)
     seg.tick(0.0, True, frame(0))
-    for t in (0.1, 0.2, 0.3, 0.4):
-        assert seg.tick(t, True, None) is None  # the camera hiccupped: still the same episode
-    seg.tick(0.5, True, frame(1))
-    assert seg.tick(0.6, False, None) is None
-    assert seg.tick(0.8, False, None) is None and seg.dropped_short == 1  # 2 frames < 3
+    assert seg.tick(0.1, True, None) is None  # one tick without a camera frame...
+    seg.tick(0.14, True, frame(1))  # ...and the next complete one within 1.5 periods: no cut
+    assert seg.tick(0.3, False, None) is None
+    assert seg.tick(0.5, False, None) is None and seg.dropped_short == 1 and seg.cut_at_gaps == 0  # 2 frames < 3
+
+
+def test_a_stretch_with_dropped_ticks_keeps_its_true_duration_and_timestamps():
+    """A 9 s drive at 10 Hz whose camera was stale for ticks 30-34 and 60: stored as three
+    episodes whose frames sit where they were taken, never closed up over the gaps."""
+    fps, seg = 10, Segmenter(SegmentConfig(min_frames=3), "t", period_s=0.1)
+    stale = set(range(30, 35)) | {60}
+    eps = [seg.tick(i / fps, True, None if i in stale else frame(i)) for i in range(90)]
+    eps = [e for e in eps if e is not None] + [seg.flush()]
+    assert [e.length for e in eps] == [30, 25, 29] and seg.cut_at_gaps == 2
+    for e in eps:
+        stamped = np.arange(e.length) / fps  # the dataset's timestamps: frame_index / fps
+        assert np.allclose(e.times - e.times[0], stamped)  # each frame stored at its true time
+        assert np.allclose(e.vectors["action"][:, 0] / fps, e.times)
+    assert sum(e.length for e in eps) / fps == 8.4  # what was stored: 9 s less the 0.6 s with no image
+
+
+def test_a_late_tick_cuts_like_a_stale_one():
+    seg = Segmenter(SegmentConfig(min_frames=2), "t", period_s=0.1)
+    times = [0.0, 0.1, 0.2, 0.45, 0.55]  # the loop overran by 0.15 s before the 4th frame
+    eps = [seg.tick(t, True, frame(i)) for i, t in enumerate(times)]
+    first = next(e for e in eps if e is not None)
+    assert first.length == 3 and seg.flush().length == 2 and seg.cut_at_gaps == 1
 
 
 def test_long_sessions_split_at_max_frames_and_flush_keeps_the_last_part():

@@ -15,6 +15,8 @@ import cv2
 import numpy as np
 import pyarrow.parquet as pq
 
+from homie_policy.recorder import videofile
+
 
 @dataclass
 class DemoArrays:
@@ -41,14 +43,11 @@ class DemoArrays:
 
 
 def _frames(path: Path, n: int, size: tuple[int, int]) -> np.ndarray:
-    cap = cv2.VideoCapture(str(path))
     out = []
-    while len(out) < n:
-        ok, bgr = cap.read()
-        if not ok:
-            break
+    for bgr in videofile.decode(path):
         out.append(cv2.cvtColor(cv2.resize(bgr, size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB))
-    cap.release()
+        if len(out) == n:
+            break
     if len(out) != n:
         raise ValueError(f"{path}: {len(out)} video frames for {n} rows")
     return np.stack(out)

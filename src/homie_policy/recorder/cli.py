@@ -14,6 +14,7 @@ from homie_cli.options import add_options, from_args
 from homie_common.keys import check_id
 from homie_common.profiles import load_profile
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
+from homie_policy.recorder import videofile
 from homie_policy.recorder.dataset import DatasetError
 from homie_policy.recorder.episodes import SegmentConfig
 from homie_policy.recorder.recorder import Recorder, RecorderConfig
@@ -50,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = from_args(RecorderConfig, args, size=args.size, segment=from_args(SegmentConfig, args, modes=modes))
         check_id("robot", cfg.robot)
+        videofile.codec(cfg.video_codec)
         profile = load_profile(args.profile)
         shutdown = ShutdownSignal().install()
         session = open_session(ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT))

@@ -5,7 +5,7 @@ Layout (the paths LeRobot's `info.json` templates name):
     meta/info.json, meta/stats.json, meta/tasks.parquet
     meta/episodes/chunk-CCC/file-FFF.parquet   one row per episode
     data/chunk-CCC/file-FFF.parquet            the frames
-    videos/<key>/chunk-CCC/file-FFF.mp4        one video per camera
+    videos/<key>/chunk-CCC/file-FFF.mp4        one video per camera (H.264 or AV1, videofile.py)
 
 v3 allows many episodes per file; homie writes one file per episode (file index =
 episode index within its chunk), so an episode is never rewritten once it is finished.
@@ -23,18 +23,20 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import av
 import cv2
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from homie_policy.recorder import videofile
+
 CODEBASE_VERSION = "v3.0"
 CHUNK_SIZE = 1000
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
-VIDEO_CODEC = ("mp4v", "mpeg4")  # OpenCV fourcc, and the codec name LeRobot's info records
 INDEX_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -56,6 +58,7 @@ class DatasetSpec:
     robot_type: str
     vectors: dict[str, list[str]]  # feature key -> component names
     cameras: dict[str, tuple[int, int]]  # video key -> (height, width)
+    video_codec: str = "h264"  # a key of videofile.CODECS
 
     def features(self) -> dict:
         out: dict = {}
@@ -64,7 +67,7 @@ class DatasetSpec:
         for key, (h, w) in self.cameras.items():
             out[key] = {
                 "dtype": "video", "shape": [h, w, 3], "names": ["height", "width", "channels"],
-                "info": {"video.height": h, "video.width": w, "video.codec": VIDEO_CODEC[1],
+                "info": {"video.height": h, "video.width": w, "video.codec": videofile.codec(self.video_codec).name,
                          "video.pix_fmt": "yuv420p", "video.is_depth_map": False, "video.fps": self.fps,
                          "video.channels": 3, "has_audio": False},
             }
@@ -85,6 +88,7 @@ class Episode:
     task: str
     vectors: dict[str, np.ndarray]
     images: dict[str, list[Image]]
+    times: np.ndarray | None = None  # [T] when each frame was taken (monotonic s), where known
 
     @property
     def length(self) -> int:
@@ -268,19 +272,20 @@ class LeRobotWriter:
         """Encode the frames, one per row; returns a subsample of them for the statistics."""
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.stem}.tmp.mp4")
-        h, w = size
-        writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*VIDEO_CODEC[0]), float(self.spec.fps), (w, h))
-        if not writer.isOpened():
-            raise DatasetError(f"OpenCV cannot write {VIDEO_CODEC[0]} video to {tmp}")
         step, sampled = max(1, len(frames) // 50), []
-        try:
+
+        def pixels():
             for i, image in enumerate(frames):
-                pixels = _pixels(image, size)
-                writer.write(pixels)
+                p = _pixels(image, size)
                 if i % step == 0:
-                    sampled.append(pixels)
-        finally:
-            writer.release()
+                    sampled.append(p)
+                yield p
+
+        try:
+            videofile.encode(pixels(), tmp, self.spec.fps, self.spec.video_codec)
+        except av.error.FFmpegError as exc:
+            tmp.unlink(missing_ok=True)
+            raise DatasetError(f"cannot write {self.spec.video_codec} video to {tmp}: {exc}") from exc
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)

@@ -5,6 +5,12 @@ An episode is a stretch in which a source holds the lease and drives (mode `tele
 stopped for `end_after_s` (the operator let go, released the lease, or the link dropped
 into `hold`). Episodes shorter than `min_frames` are dropped: a tap on the pedals is not
 a demonstration.
+
+Frames are stored at even steps of 1/fps (LeRobot's timestamps are frame_index / fps), so
+a stretch without a complete frame (a stale camera, a late tick) must not be closed up:
+that would store a 9 s motion as 5 s, and teach a policy to move too fast. Where the next
+complete frame comes more than `max_gap_periods` after the last one, the episode is cut
+there, and every stored frame stays within half a period of its true time.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ class SegmentConfig:
     end_after_s: float = 0.5
     min_frames: int = field(default=10, metadata=opt("drop shorter episodes", metavar="N"))
     max_frames: int | None = None  # split long sessions; None: no limit
+    max_gap_periods: float = 1.5  # frames further apart than this (in 1/fps) cut the episode
 
 
 @dataclass
@@ -30,8 +37,10 @@ class EpisodeBuffer:
     task: str
     vectors: dict[str, list[np.ndarray]] = field(default_factory=dict)
     images: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    times: list[float] = field(default_factory=list)
 
-    def add(self, vectors: dict[str, np.ndarray], images: dict[str, np.ndarray]) -> None:
+    def add(self, t: float, vectors: dict[str, np.ndarray], images: dict[str, np.ndarray]) -> None:
+        self.times.append(t)
         for k, v in vectors.items():
             self.vectors.setdefault(k, []).append(v)
         for k, im in images.items():
@@ -41,30 +50,36 @@ class EpisodeBuffer:
         return len(next(iter(self.vectors.values()), []))
 
     def finish(self) -> Episode:
-        return Episode(self.task, {k: np.stack(v) for k, v in self.vectors.items()}, dict(self.images))
+        return Episode(self.task, {k: np.stack(v) for k, v in self.vectors.items()}, dict(self.images),
+                       np.asarray(self.times))
 
 
 class Segmenter:
     """Feed it one verdict per tick: `driving` and, if so, a frame; it hands back finished episodes."""
 
-    def __init__(self, cfg: SegmentConfig, task: str) -> None:
-        self.cfg, self.task = cfg, task
+    def __init__(self, cfg: SegmentConfig, task: str, period_s: float = 0.1) -> None:
+        self.cfg, self.task, self.period_s = cfg, task, period_s
         self.current: EpisodeBuffer | None = None
         self._idle_since: float | None = None
         self.dropped_short = 0
+        self.cut_at_gaps = 0
 
     def tick(self, now: float, driving: bool, frame: tuple[dict, dict] | None) -> Episode | None:
         if driving and frame is not None:
             self._idle_since = None
+            done = None
+            if self.current is not None and now - self.current.times[-1] > self.cfg.max_gap_periods * self.period_s:
+                self.cut_at_gaps += 1
+                done = self._close()
             if self.current is None:
                 self.current = EpisodeBuffer(self.task)
-            self.current.add(*frame)
+            self.current.add(now, *frame)
             if self.cfg.max_frames is not None and len(self.current) >= self.cfg.max_frames:
-                return self._close()
-            return None
+                return done or self._close()
+            return done
         if self.current is None:
             return None
-        if driving:  # driving, but this tick's frame was incomplete: keep the episode open
+        if driving:  # driving, but this tick's frame was incomplete: the next complete one decides
             return None
         self._idle_since = now if self._idle_since is None else self._idle_since
         if now - self._idle_since >= self.cfg.end_after_s:

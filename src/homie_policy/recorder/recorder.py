@@ -29,6 +29,7 @@ class RecorderConfig:
     fps: int = field(default=10, metadata=opt("frames per second (the paper's π_auto data rate)", unit="Hz"))
     camera: str = field(default="head", metadata=opt("camera id"))
     size: tuple[int, int] = (640, 480)  # width, height stored; frames of another size are resized (--size)
+    video_codec: str = field(default="h264", metadata=opt("episode video codec: h264 or av1"))
     fresh_s: float = 0.25  # state and command older than this: the tick is skipped
     frame_fresh_s: float = 0.5  # and a camera frame older than this
     episodes: int | None = field(default=None, metadata=opt("stop after this many saved episodes", metavar="N"))
@@ -43,6 +44,7 @@ class RecorderStats:
     ticks: int = 0
     frames: int = 0
     skipped_stale: int = 0  # driving, but state, command or image was missing or old
+    cut_at_gaps: int = 0  # episodes cut where frames were missing (episodes.py)
     saved_episodes: int = 0
     saved_frames: int = 0
     robot_seen: bool = False  # a fresh state from the robot arrived at least once
@@ -54,7 +56,7 @@ class Recorder:
         keys = RobotKeys(cfg.robot)
         self.frames = FrameBuilder(profile)
         w, h = cfg.size
-        spec = DatasetSpec(cfg.fps, profile.name, self.frames.vectors(), {cfg.video_key(): (h, w)})
+        spec = DatasetSpec(cfg.fps, profile.name, self.frames.vectors(), {cfg.video_key(): (h, w)}, cfg.video_codec)
         self.writer = LeRobotWriter(root, spec)
         if self.writer.removed_orphans:
             log.warning("removed %d files of an episode that was being written when the recorder stopped: %s",
@@ -62,7 +64,7 @@ class Recorder:
         self.states = LatestStates(session, keys)
         self.commands = LatestCommands(session, keys)
         self.video = VideoReceiver(session, cfg.robot, cfg.camera)
-        self.segmenter = Segmenter(cfg.segment, cfg.task)
+        self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
 
     def _snapshot(self, now: float) -> tuple[bool, tuple[dict, dict] | None]:
@@ -98,6 +100,7 @@ class Recorder:
             self.stats.ticks += 1
             self.stats.frames += frame is not None
             episode = self.segmenter.tick(now, driving, frame)
+            self.stats.cut_at_gaps = self.segmenter.cut_at_gaps
             if episode is not None and self._save(episode):
                 break
         last = self.segmenter.flush()
