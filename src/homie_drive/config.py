@@ -29,6 +29,10 @@ class DriveConfig:
     # loss into about 0.25 %, where TCP would retransmit and stall every later command.
     copies: int = field(default=1, metadata=opt(
         "put each packet N times; 2 on a lossy UDP link: the robot keeps the first copy and counts the rest as repeats"))
+    # Two scripted cockpits started one after the other begin their scripts when each is up,
+    # seconds apart on a busy machine; a handover needs them in step. None: when the loop starts.
+    start_at: float | None = field(default=None, metadata=opt(
+        "the input's time zero as a Unix time (s); before it a script holds its first pose", metavar="UNIX_S"))
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= 2000:

@@ -124,7 +124,7 @@ class Driver:
         loop = RateLoop(cfg.rate_hz, stop=self.shutdown.event)
         first_ns, last_ns, ended_by = 0, 0, "signal"
         self.device.start()
-        t0 = time.monotonic()
+        t0 = time.monotonic() + (0.0 if cfg.start_at is None else cfg.start_at - time.time())
         try:
             while loop.wait():
                 t_read_ns = time.time_ns()

@@ -21,6 +21,7 @@ from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.rehearse import held_by
 from tests import reaper
 from tests.e2e.procs import Proc, StateRecorder, console_script
+from tests.timing import time_scale
 
 pytestmark = pytest.mark.e2e
 ZERO = "0,0,0,0,0,0,0"
@@ -76,11 +77,16 @@ class HandoverRun:
         return self
 
     def drive(self, scripts: dict[str, Path], timeout: float) -> None:
-        """One scripted cockpit per robot, all at once; returns when every script has ended."""
+        """One scripted cockpit per robot, their scripts in step (--start-at); returns when every
+        script has ended. Started one after the other, each cockpit would begin its script when
+        it is up: under load seconds apart, and the handover's grasp misses (run 1 of 3 beside
+        two busy cores)."""
+        start_at = time.time() + 6.0 * time_scale()
         for rid, script in scripts.items():
             self.cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect",
                                        f"tcp/127.0.0.1:{self.port}", "--source-id", str(SOURCES[rid]),
-                                       "--input", "script", str(script)], self.tmp_path / f"cockpit-{rid}.log"))
+                                       "--start-at", f"{start_at:.3f}", "--input", "script", str(script)],
+                                      self.tmp_path / f"cockpit-{rid}.log"))
         for c in self.cockpits:
             assert c.wait(timeout=timeout) == 0, c.output()
 
