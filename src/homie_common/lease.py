@@ -11,7 +11,9 @@ from homie_common.wire import unpack_map
 
 # docs/protocol.md's four v1 ops, plus two homie additions a v1 robot answers with ok=False:
 # `engage` (the holder leaves damping) and `damp` (the holder asks for damping).
-OPS = ("acquire", "release", "transfer", "status", "engage", "damp")
+# "reset": a simulated task scene starts a new episode (the holder only; `seed` picks the layout)
+OPS = ("acquire", "release", "transfer", "status", "engage", "damp", "reset")
+MAX_SEED = 2**31 - 1
 # A name is shown to operators and echoed in every state message: 64 characters is a
 # person's or a program's name, and keeps a 4 MiB "name" from growing each state 1000-fold.
 MAX_NAME = 64
@@ -29,7 +31,8 @@ class LeaseRequest:
     name: str = ""
     to: int | None = None
     auto: bool = False  # the requester is an autonomous policy: an operator may take over
-    secret: bytes | None = None  # what `acquire` answered; needed by release, transfer, engage
+    secret: bytes | None = None  # what `acquire` answered; needed by release, transfer, engage, reset
+    seed: int | None = None  # reset: the episode's layout (None: the next seed)
 
     def to_bytes(self) -> bytes:
         msg: dict[str, Any] = {"op": self.op, "source_id": self.source_id, "name": self.name}
@@ -39,6 +42,8 @@ class LeaseRequest:
             msg["auto"] = True
         if self.secret is not None:
             msg["secret"] = self.secret
+        if self.seed is not None:
+            msg["seed"] = self.seed
         return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
@@ -64,7 +69,10 @@ class LeaseRequest:
         secret = m.get("secret")
         if secret is not None and (not isinstance(secret, bytes) or len(secret) != SECRET_BYTES):
             raise ValueError(f"secret must be {SECRET_BYTES} bytes")
-        return cls(op=op, source_id=sid, name=name, to=to, auto=auto, secret=secret)
+        seed = m.get("seed")
+        if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed <= MAX_SEED):
+            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}")
+        return cls(op=op, source_id=sid, name=name, to=to, auto=auto, secret=secret, seed=seed)
 
 
 @dataclass

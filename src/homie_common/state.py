@@ -255,12 +255,40 @@ class SimWorld:
     robots: tuple[str, ...]
 
 
-def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray, world: SimWorld | None = None) -> bytes:
-    """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)[, scene, robots]}."""
+@dataclass(frozen=True)
+class SimTask:
+    """A task scene's episode as the simulator judges it from the true state (homie_sim.tasks)."""
+
+    name: str
+    seed: int
+    episode: int  # resets since the robot started
+    success: bool
+    holding_s: float  # how long the success condition has held now
+    detail: str
+
+
+def pack_sim_state(t_ns: int, sim_time: float, qpos: np.ndarray, world: SimWorld | None = None,
+                   task: SimTask | None = None) -> bytes:
+    """`homie/<robot>/sim/state`: {v, t_ns, sim_time, qpos (float64 little-endian)[, scene, robots][, task]}."""
     m = {"v": STATE_VERSION, "t_ns": t_ns, "sim_time": sim_time, "qpos": np.ascontiguousarray(qpos, "<f8").tobytes()}
     if world is not None:
         m["scene"], m["robots"] = world.scene, list(world.robots)
+    if task is not None:
+        m["task"] = {"name": task.name, "seed": task.seed, "episode": task.episode, "success": task.success,
+                     "holding_s": task.holding_s, "detail": task.detail}
     return msgpack.packb(m)
+
+
+def unpack_sim_task(data: bytes) -> SimTask | None:
+    """The task episode a sim state reports (None for a scene without a task); ValueError if malformed."""
+    try:
+        t = msgpack.unpackb(data, raw=False).get("task")
+        if t is None:
+            return None
+        return SimTask(str(t["name"]), int(t["seed"]), int(t["episode"]), bool(t["success"]), float(t["holding_s"]),
+                       str(t["detail"]))
+    except Exception as exc:
+        raise ValueError(f"not a sim state message with a task: {exc}") from exc
 
 
 def unpack_sim_state(data: bytes) -> tuple[int, float, np.ndarray, SimWorld | None]:

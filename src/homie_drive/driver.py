@@ -97,6 +97,12 @@ class Driver:
         req = LeaseRequest("release", self.cfg.source_id, self.cfg.name, secret=self.secret)
         return lease_request(self.session, self.keys, req, 0.5)
 
+    def reset_scene(self, seed: int | None = None) -> LeaseReply | None:
+        """A simulated task scene's next episode, laid out for `seed` (None: the next one);
+        the holder's request. The robot stands again and meets the engage gate."""
+        req = LeaseRequest("reset", self.cfg.source_id, self.cfg.name, secret=self.secret, seed=seed)
+        return lease_request(self.session, self.keys, req, 3.0)
+
     def engage(self) -> LeaseReply | None:
         """Leave damping (after an e-stop): the robot then runs the engage gate again."""
         with self._lock:

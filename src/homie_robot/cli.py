@@ -15,7 +15,8 @@ from homie_common.session import (
     DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, build_config, open_session,
 )
 from homie_sim.assets import AssetError
-from homie_sim.scene import SCENES, get_scene
+from homie_sim.scene import all_scenes, get_scene
+from homie_sim.tasks import TASKS
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
 from homie_robot.loco.shipped import resolve_policy
@@ -45,10 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="robot id, the key prefix homie/<robot>/ (default g1a); with --scene, once per robot (default g1a, g1b)",
     )
     p.add_argument(
-        "--scene", choices=sorted(SCENES),
-        help="sim: several robots in one MuJoCo world, one service each in this process "
-        "(handover: two G1s facing each other, an apple on a pedestal beside them)",
+        "--scene", choices=sorted(all_scenes()),
+        help="sim: a world with props (handover: two G1s facing each other, an apple on a pedestal beside them; "
+        "the π_auto tasks pick-place and squat-pick: one G1 on π_loco, props placed at random per episode)",
     )
+    p.add_argument("--seed", type=int, default=0, metavar="N",
+                   help="task scenes: the first episode's layout; each reset without a seed takes the next (default 0)")
     p.add_argument(
         "--policy", metavar="CKPT|none",
         help="π_loco checkpoint (.onnx, .pt) the legs run; default in sim: the one homie ships (trained with "
@@ -95,7 +98,8 @@ def run(argv: list[str]) -> int:
         if args.scene:
             from homie_robot.backends.shared_world import SharedWorld
 
-            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness)
+            task = TASKS.get(args.scene)
+            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness, task=task, seed=args.seed)
             backends = {r: world.view(r) for r in robots}
         else:
             backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}

@@ -105,6 +105,17 @@ class Controller:
         self.reading = self.backend.read()
         return latest, counters
 
+    def restart(self, reason: str, now_ns: int) -> None:
+        """After the backend's world was reset: targets, leg policy and mode start afresh."""
+        self.reading = self.backend.read()
+        self.shaper.current[:] = self.reading.q
+        self.shaper.desired[:] = self.reading.q
+        self.loco[:] = (0.0, 0.0, 0.0, self.profile.loco.default_height)
+        self._motion = None
+        if self.locomotion is not None:
+            self.locomotion.reset()
+        self.supervisor.restart(reason, now_ns)
+
     def _on_enter(self, mode: str, now_ns: int, r: BackendReading) -> None:
         if mode == "engaging":
             self._motion = Blend(self.shaper.current[self.profile.arm_idx].copy(), now_ns, int(self.safety.engage_ramp_s * 1e9))

@@ -16,14 +16,14 @@ import numpy as np
 from homie_drive.frame import InputError
 from homie_drive.script import ScriptInput
 from homie_common.profiles import load_profile
-from homie_sim.scene import SCENES, get_scene
+from homie_sim.scene import all_scenes, get_scene
 from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.rehearse import Rehearsal, rehearse
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-robot rehearse", description=__doc__.splitlines()[0])
-    p.add_argument("--scene", required=True, choices=sorted(SCENES))
+    p.add_argument("--scene", required=True, choices=sorted(all_scenes()))
     p.add_argument("--script", action="append", default=[], metavar="ROBOT=FILE",
                    help="a cockpit script for one robot of the scene (repeat per robot)")
     p.add_argument("--start", action="append", default=[], metavar="ROBOT=SECONDS",

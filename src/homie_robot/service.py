@@ -35,6 +35,17 @@ from homie_robot.loco.runner import LocoRunner
 
 log = logging.getLogger("homie.robot")
 DAMP_PER_S = 20  # damp requests the robot answers per second, from everyone together
+RESET_WAIT_S = 2.0  # how long a reset request waits for the control loop to carry it out
+
+
+class PendingReset:
+    """A task scene's reset, asked for on a Zenoh thread and carried out by the control loop
+    (the only code that touches the backend); the asker waits for it."""
+
+    def __init__(self, seed: int | None, source_id: int) -> None:
+        self.seed, self.source_id = seed, source_id
+        self.done = threading.Event()
+        self.error: str | None = None
 
 
 class TokenBucket:
@@ -79,6 +90,8 @@ class RobotService:
         self._ticks = 0
         self._latency: dict[str, int] = {"n": 0}
         self._damp_budget = TokenBucket(DAMP_PER_S)
+        self._reset: PendingReset | None = None
+        self._reset_lock = threading.Lock()
 
     # ---- Zenoh side -------------------------------------------------------------------
     def _declare(self) -> None:
@@ -136,6 +149,8 @@ class RobotService:
         query.reply(query.key_expr, reply.to_bytes())
 
     def _handle_lease(self, req: LeaseRequest) -> LeaseReply:
+        if req.op == "reset":
+            return self._handle_reset(req)
         if req.op in ("engage", "damp"):
             lease = self.lease
             sup = self.controller.supervisor
@@ -163,6 +178,32 @@ class RobotService:
             return LeaseReply(ok, lease.holder, lease.epoch, reason, lease.holder_name or None)
         return self.lease.handle(req, time.monotonic_ns())
 
+    def _handle_reset(self, req: LeaseRequest) -> LeaseReply:
+        lease = self.lease
+        if getattr(self.backend, "task_status", lambda: None)() is None:
+            return LeaseReply(False, lease.holder, lease.epoch,
+                              "reset is for simulated task scenes (homie-robot --sim --scene pick-place or squat-pick)")
+        if not lease.proves_holder(req):
+            lease.counters.refused += 1
+            return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may reset the scene (id and lease secret)")
+        pending = PendingReset(req.seed, req.source_id)
+        with self._reset_lock:
+            self._reset = pending
+        if not pending.done.wait(RESET_WAIT_S):
+            return LeaseReply(False, lease.holder, lease.epoch, f"the control loop did not reset within {RESET_WAIT_S:g} s")
+        return LeaseReply(pending.error is None, lease.holder, lease.epoch, pending.error, lease.holder_name or None)
+
+    def _apply_reset(self, pending: PendingReset) -> None:
+        try:
+            task = self.backend.reset_episode(pending.seed)
+        except ValueError as exc:
+            pending.error = str(exc)
+        else:
+            why = f"scene reset by source {pending.source_id}: episode {task.episode}, seed {task.seed}"
+            self.controller.restart(why, time.monotonic_ns())
+            log.info(why)
+        pending.done.set()
+
     # ---- control loop -----------------------------------------------------------------
     def run(self) -> None:
         self._declare()
@@ -176,13 +217,19 @@ class RobotService:
             self.tick()
 
     def tick(self) -> None:
+        with self._reset_lock:
+            pending, self._reset = self._reset, None
+        if pending is not None:
+            self._apply_reset(pending)
         latest, counters = self.controller.tick(time.monotonic_ns())
         while self._lease_events:
             self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
         self._publish(self.controller.reading, latest, counters)
         if self._sim_pub is not None:
             world = getattr(self.backend, "sim_world", None)  # a shared world says which, so renderers rebuild it
-            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos(), world))
+            task = getattr(self.backend, "task_status", lambda: None)()
+            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos(), world,
+                                             task))
         self._ticks += 1
 
     def _publish(self, r: BackendReading, latest: AcceptedCommand | None, counters: dict) -> None:

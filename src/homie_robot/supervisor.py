@@ -73,6 +73,13 @@ class Supervisor:
     def request_damping(self, reason: str) -> None:
         self._damping_requested = reason
 
+    def restart(self, reason: str, now_ns: int) -> None:
+        """The simulated world was reset under the robot (a task scene's new episode): the robot
+        stands again, so a damping latched by a fall is over; whoever drives next meets the
+        engage gate, as after any stop."""
+        self._engaged_epoch, self._damping_requested, self._engage_requested = None, None, False
+        self._enter("hold", reason, now_ns)
+
     def request_engage(self) -> bool:
         """Leave damping (the lease holder's explicit re-engage); False if not in damping."""
         if self.mode != "damping":

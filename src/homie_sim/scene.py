@@ -32,10 +32,12 @@ class Placement:
 
 @dataclass(frozen=True)
 class Prop:
-    """A box or sphere: a free body when `mass` > 0 (it can be picked up), else fixed."""
+    """A box, sphere or tray: a free body when `mass` > 0 (it can be picked up), else fixed."""
 
     name: str
-    shape: str  # "box" (size = half extents) or "sphere" (size = (radius,))
+    # "box" (size = half extents), "sphere" (size = (radius,)) or "tray" (size = inner half
+    # extents x, y and the wall height: a floor 1 cm thick with four 1 cm walls around it)
+    shape: str
     size: tuple[float, ...]
     pos: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
@@ -84,11 +86,19 @@ HANDOVER = SceneConfig(
 SCENES: dict[str, SceneConfig] = {s.name: s for s in (HANDOVER,)}
 
 
+def all_scenes() -> dict[str, SceneConfig]:
+    """These scenes and the task scenes (tasks.py, which builds on this module)."""
+    from homie_sim.tasks import TASKS
+
+    return {**SCENES, **{t.name: t.scene for t in TASKS.values()}}
+
+
 def get_scene(name: str) -> SceneConfig:
+    scenes = all_scenes()
     try:
-        return SCENES[name]
+        return scenes[name]
     except KeyError:
-        raise ValueError(f"unknown scene {name!r} (available: {', '.join(SCENES)})") from None
+        raise ValueError(f"unknown scene {name!r} (available: {', '.join(scenes)})") from None
 
 
 def prefix(robot: str) -> str:
@@ -132,10 +142,27 @@ def _set_contact(spec: mujoco.MjSpec, c: ContactConfig) -> None:
     spec.option.impratio = c.impratio
 
 
+def _tray_parts(hx: float, hy: float, wall: float, t: float = 0.005) -> list[tuple[list[float], list[float]]]:
+    """(half extents, centre) of a tray's floor and walls, around its floor's centre."""
+    return [([hx + 2 * t, hy + 2 * t, t], [0.0, 0.0, 0.0]),
+            ([t, hy + 2 * t, wall / 2], [hx + t, 0.0, wall / 2]), ([t, hy + 2 * t, wall / 2], [-hx - t, 0.0, wall / 2]),
+            ([hx, t, wall / 2], [0.0, hy + t, wall / 2]), ([hx, t, wall / 2], [0.0, -hy - t, wall / 2])]
+
+
 def _add_prop(spec: mujoco.MjSpec, p: Prop) -> None:
     shapes = {"box": mujoco.mjtGeom.mjGEOM_BOX, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
+    if p.shape == "tray":
+        if p.mass <= 0 or len(p.size) != 3:
+            raise ValueError(f"prop {p.name!r}: a tray is a free body (mass > 0) of size (x, y, wall height)")
+        body = spec.worldbody.add_body(name=p.name, pos=list(p.pos))
+        body.add_freejoint(name=f"{p.name}_free")
+        parts = _tray_parts(*p.size)
+        for i, (size, pos) in enumerate(parts):
+            body.add_geom(name=f"{p.name}_{i}", type=mujoco.mjtGeom.mjGEOM_BOX, size=size, pos=pos, rgba=list(p.rgba),
+                          mass=p.mass / len(parts), friction=[p.friction, 0.01, 0.002], condim=6 if i == 0 else 3)
+        return
     if p.shape not in shapes:
-        raise ValueError(f"prop {p.name!r}: shape must be one of {', '.join(shapes)}, got {p.shape!r}")
+        raise ValueError(f"prop {p.name!r}: shape must be one of box, sphere, tray, got {p.shape!r}")
     size = list(p.size) + [0.0] * (3 - len(p.size))
     # torsional and rolling friction as well (condim 6 below): a nudged apple stops, it does not
     # roll off the pedestal on a frictionless pivot, and a pinched one does not spin out

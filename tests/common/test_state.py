@@ -76,3 +76,14 @@ def test_sim_state_names_its_shared_world_and_says_nothing_when_alone():
     assert unpack_sim_state(pack_sim_state(8, 1.0, qpos, shared))[3] == shared
     with pytest.raises(ValueError, match="not a sim state"):
         unpack_sim_state(msgpack.packb({"t_ns": 1, "sim_time": 0.0, "qpos": b"", "scene": "handover"}))  # no robots
+
+
+def test_a_task_status_rides_with_the_sim_state():
+    from homie_common.state import SimTask, unpack_sim_task
+
+    task = SimTask("pick-place", 4, 2, True, 1.25, "done")
+    raw = pack_sim_state(9, 2.0, np.zeros(3), None, task)
+    assert unpack_sim_task(raw) == task and unpack_sim_state(raw)[0] == 9
+    assert unpack_sim_task(pack_sim_state(9, 2.0, np.zeros(3))) is None
+    with pytest.raises(ValueError, match="with a task"):
+        unpack_sim_task(msgpack.packb({"task": {"name": "x"}}))

@@ -30,3 +30,12 @@ def test_every_parser_rejects_garbage_with_value_error(parse, data):
 def test_a_good_lease_reply_still_parses():
     r = LeaseReply.from_bytes(msgpack.packb({"ok": True, "holder": 3, "epoch": 7}))
     assert (r.ok, r.holder, r.epoch) == (True, 3, 7)
+
+
+@pytest.mark.parametrize("bad", [-1, 2**31, True, 1.5, "3"])
+def test_a_reset_request_carries_a_checked_seed(bad):
+    assert LeaseRequest.from_bytes(LeaseRequest("reset", 1, seed=12).to_bytes()).seed == 12
+    m = msgpack.unpackb(LeaseRequest("reset", 1).to_bytes())
+    m["seed"] = bad
+    with pytest.raises(ValueError, match="seed must be"):
+        LeaseRequest.from_bytes(msgpack.packb(m))

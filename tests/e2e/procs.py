@@ -48,7 +48,8 @@ class Proc:
         self.p = reaper.spawn(args, stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:  # after stop() the log is closed and complete
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def terminate_and_time(self, sig: int = signal.SIGTERM, timeout: float = 10.0) -> float:

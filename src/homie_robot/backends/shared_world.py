@@ -19,8 +19,9 @@ import mujoco
 import numpy as np
 
 from homie_common.profiles import RobotProfile
+from homie_common.state import SimTask, SimWorld
 from homie_sim.scene import SceneConfig, build_spec, prefix
-from homie_common.state import SimWorld
+from homie_sim.tasks import Judge, TaskSpec, layout, place_props
 from homie_robot.backends import BackendReading
 from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, advance
 
@@ -31,8 +32,16 @@ class WorldClosed(RuntimeError):
 
 class SharedWorld:
     def __init__(self, profile: RobotProfile, scene: SceneConfig, robots: list[str], *, harness: bool = True,
-                 harness_cfg: HarnessConfig | None = None, stall_timeout_s: float = 2.0) -> None:
+                 harness_cfg: HarnessConfig | None = None, stall_timeout_s: float = 2.0,
+                 task: TaskSpec | None = None, seed: int = 0) -> None:
+        """`task`: a task scene (its scene is `scene`), laid out by `seed` and judged every period."""
+        if task is not None and (task.scene is not scene or len(robots) != 1):
+            raise ValueError(f"task {task.name!r} runs in its own scene with one robot")
         self.profile, self.scene, self.robots = profile, scene, list(robots)
+        self.task = task
+        self.judge = Judge(task, robots[0], profile.pelvis_body, tuple(profile.foot_bodies)) if task else None
+        self.seed, self.episode = seed, 0
+        self.status = None
         self.model = build_spec(profile, scene, self.robots).compile()
         self.data = mujoco.MjData(self.model)
         self.bindings = {r: RobotBinding(self.model, profile, prefix(r), p) for r, p in zip(self.robots, scene.placements)}
@@ -44,15 +53,30 @@ class SharedWorld:
         self._dt = 0.0
         self.closed = False
         self.advances = 0
-        self.reset()
+        self.reset(seed)
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
+        """Everyone back at their placement; a task scene's props laid out for `seed` (None: the next one)."""
         with self._lock:
             mujoco.mj_resetData(self.model, self.data)
             for b in self.bindings.values():
                 b.place(self.data)
                 b.set_targets(self.model, self.data, self.profile.default_pose, self.profile.kp, self.profile.kd)
+            if self.task is not None:
+                if self.advances or self.episode:  # not the first layout: a new episode
+                    self.seed, self.episode = (self.seed + 1 if seed is None else seed), self.episode + 1
+                place_props(self.model, self.data, layout(self.task, self.seed))
             mujoco.mj_forward(self.model, self.data)
+            if self.judge is not None:
+                self.judge.reset(self.model, self.data)
+                self.status = self.judge.update(self.model, self.data)
+
+    def task_status(self) -> SimTask | None:
+        with self._lock:
+            s = self.status
+            if s is None:
+                return None
+            return SimTask(self.task.name, self.seed, self.episode, s.success, s.holding_s, s.detail)
 
     def view(self, robot: str) -> WorldRobotView:
         if robot not in self.bindings:
@@ -64,6 +88,8 @@ class SharedWorld:
         with self._lock:
             advance(self.model, self.data, list(self.bindings.values()), self._dt,
                     self.harness_cfg if self.harness else None)
+            if self.judge is not None:
+                self.status = self.judge.update(self.model, self.data)
         self.advances += 1
 
     def step_all(self, dt: float) -> None:
@@ -133,6 +159,16 @@ class WorldRobotView:
     def qpos(self) -> np.ndarray:
         """The whole world's qpos: the video service renders every robot and prop from it."""
         return self.world.qpos()
+
+    def task_status(self) -> SimTask | None:
+        return self.world.task_status()
+
+    def reset_episode(self, seed: int | None) -> SimTask:
+        """A task scene's next episode (the robot service asks, for the lease holder)."""
+        if self.world.task is None:
+            raise ValueError(f"scene {self.world.scene.name!r} has no task to reset")
+        self.world.reset(seed)
+        return self.world.task_status()
 
     def close(self) -> None:
         self.world.close()

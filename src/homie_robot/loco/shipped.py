@@ -20,13 +20,16 @@ def shipped_policy() -> Path:
 def resolve_policy(requested: str | None, backend: str, scene: str | None = None) -> str | None:
     """The checkpoint to run: what was asked for; if nothing was, ours for one simulated robot, else none.
 
-    A real G1 never gets a simulation-trained policy unless someone names it. A scene's robots
-    stand in the harness by default: its handover is rehearsed for robots at rest (rehearse.py),
-    and the catch is about a centimetre wide, narrower than a balancing robot sways.
+    A real G1 never gets a simulation-trained policy unless someone names it. The handover's
+    robots stand in the harness by default: it is rehearsed for robots at rest (rehearse.py),
+    and the catch is about a centimetre wide, narrower than a balancing robot sways. A task
+    scene's robot stands on π_loco: Squat Pick needs a real squat.
     """
+    from homie_sim.tasks import TASKS
+
     if requested is not None:
         return None if requested.lower() == NO_POLICY else requested
-    if backend != "sim" or scene is not None:
+    if backend != "sim" or (scene is not None and scene not in TASKS):
         return None
     path = shipped_policy()
     if not path.is_file():
