@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 
 import pytest
@@ -37,3 +38,14 @@ from tests.reaper import (  # noqa: E402,F401
     pytest_terminal_summary,
     pytest_unconfigure,
 )
+
+
+@pytest.fixture(autouse=True)
+def _pytest_stays_a_normal_thread():
+    """A test that runs a sender or control loop in-process with real-time promotion on would
+    leave pytest's thread SCHED_FIFO, and every process later tests start would inherit it
+    (a loaded run showed it as two real-time tests failing far from the cause)."""
+    yield
+    if os.sched_getscheduler(0) != os.SCHED_OTHER:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        raise AssertionError("this test left pytest's own thread real-time: give its loop rt_priority=0")

@@ -4,19 +4,25 @@ A script author (or a test) wants to know whether a handover script really moves
 apple from one hand to the other before two operators, two cockpits and a robot process
 are started. `rehearse` feeds each robot's script through the same target shaping the
 robot service applies (joint limits, then the slew limits) into one `SharedWorld` and
-steps it at the control rate, as fast as the CPU allows. Locomotion commands are
-ignored: the robots stand in the harness, as `homie-robot --sim --policy none` has them.
+steps it at the control rate, as fast as the CPU allows. Without `legs` the locomotion
+commands are ignored and the robots stand in the harness, as `homie-robot --sim --policy
+none` has them; with a π_loco runner per robot (a task scene, no harness) its legs walk and
+squat on the frames' loco commands, as the robot service's controller has them.
+
+Anything with `read(t) -> TeleopFrame | None` can drive: a script, or the task expert.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from homie_drive.script import ScriptInput
+from homie_drive.frame import TeleopFrame
 from homie_robot.backends.shared_world import SharedWorld
+from homie_robot.loco.runner import LocoRunner
 from homie_robot.config import RobotServiceConfig
 from homie_robot.targets import TargetShaper
 
@@ -35,10 +41,14 @@ class Rehearsal:
         return self.bodies[body][i]
 
 
-def rehearse(world: SharedWorld, scripts: Mapping[str, ScriptInput], seconds: float, *,
+class Reads(Protocol):
+    def read(self, t: float) -> TeleopFrame | None: ...
+
+
+def rehearse(world: SharedWorld, scripts: Mapping[str, Reads], seconds: float, *,
              start_s: Mapping[str, float] | None = None, track: tuple[str, ...] = (),
              control_hz: float = 50.0, record_every_s: float = 0.1,
-             cfg: RobotServiceConfig | None = None) -> Rehearsal:
+             cfg: RobotServiceConfig | None = None, legs: Mapping[str, LocoRunner] | None = None) -> Rehearsal:
     """Run `seconds` of the world with each robot following its script.
 
     `start_s[robot]` delays that robot's script (two operators never start at the same
@@ -51,7 +61,8 @@ def rehearse(world: SharedWorld, scripts: Mapping[str, ScriptInput], seconds: fl
     cfg = cfg or RobotServiceConfig()
     profile = world.profile
     shapers = {r: TargetShaper(profile, cfg.upper_body_max_vel, cfg.hand_max_vel) for r in world.robots}
-    start_s = dict(start_s or {})
+    start_s, legs = dict(start_s or {}), dict(legs or {})
+    loco = {r: np.array([0.0, 0.0, 0.0, profile.loco.default_height]) for r in world.robots}
     dt = 1.0 / control_hz
     body_ids = {name: world.model.body(name).id for name in track}
     out = Rehearsal(bodies={name: [] for name in track})
@@ -75,7 +86,14 @@ def rehearse(world: SharedWorld, scripts: Mapping[str, ScriptInput], seconds: fl
                     shaper.set_desired(profile.hand_idx, frame.hands)
                 if frame.waist_yaw is not None:
                     shaper.set_desired(profile.waist_yaw_idx, frame.waist_yaw)
-            world.set_targets(robot, shaper.step(dt), profile.kp, profile.kd)
+                if frame.loco is not None:
+                    loco[robot][:] = frame.loco
+            targets, kp, kd = shaper.step(dt), profile.kp, profile.kd
+            if robot in legs:
+                cmd = legs[robot].step(world.read(robot), loco[robot])
+                targets, kp, kd = targets.copy(), kp.copy(), kd.copy()
+                targets[cmd.idx], kp[cmd.idx], kd[cmd.idx] = cmd.q, cmd.kp, cmd.kd
+            world.set_targets(robot, targets, kp, kd)
         world.step_all(dt)
     return out
 

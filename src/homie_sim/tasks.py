@@ -10,7 +10,9 @@ not say:
 - a `Judge`, fed the true physics state every control period, that says whether the task
   is done: from the simulator's state, never from what a camera or a policy believes.
 
-Pick & Place: a can on a table, anywhere over 20 x 30 cm and +-30 deg of yaw, goes into a
+Pick & Place: a can on a table, anywhere over 20 x 30 cm and +-30 deg of yaw in front of
+the right hand (where a G1 reaches palm down without stepping: the workspace map in
+docs/pi-auto.md), goes into a
 tray that also starts at a random place; success once the can rests inside the tray,
 released, for 1 s. Squat Pick: the can stands on a 0.2 m stool in front of the robot, below
 where a standing G1's hands reach; success once it is held 0.2 m above where it stood with
@@ -28,7 +30,7 @@ import numpy as np
 from homie_sim.scene import ContactConfig, Placement, Prop, SceneConfig, yaw_quat
 
 ROBOT = "g1a"  # task scenes hold one robot; its elements are named g1a/...
-TABLE_TOP = 0.72  # m
+TABLE_TOP = 0.70  # m: the can's top 3.6 cm below a standing G1's hanging right hand, in its palm-down reach
 CAN = (0.025, 0.025, 0.05)  # half extents: a 5 x 5 x 10 cm can, what a Dex3-1 hand closes around
 TRAY = (0.08, 0.08, 0.03)  # inner half extents and wall height
 STOOL_TOP = 0.2
@@ -77,9 +79,9 @@ PICK_PLACE = TaskSpec(
         name="pick-place",
         placements=(Placement(0.0, 0.0, 0.0),),
         props=(
-            Prop("table", "box", (0.25, 0.45, TABLE_TOP / 2), (0.55, -0.05, TABLE_TOP / 2), (0.55, 0.42, 0.3, 1.0)),
-            Prop("tray", "tray", TRAY, (0.4, 0.1, TABLE_TOP + 0.006), (0.2, 0.35, 0.75, 1.0), mass=0.8),
-            Prop("can", "box", CAN, (0.44, -0.2, TABLE_TOP + CAN[2]), (0.85, 0.15, 0.1, 1.0), mass=0.12, friction=1.5),
+            Prop("table", "box", (0.25, 0.45, TABLE_TOP / 2), (0.40, -0.05, TABLE_TOP / 2), (0.55, 0.42, 0.3, 1.0)),
+            Prop("tray", "tray", TRAY, (0.3, 0.0, TABLE_TOP + 0.006), (0.2, 0.35, 0.75, 1.0), mass=0.8),
+            Prop("can", "box", CAN, (0.3, -0.2, TABLE_TOP + CAN[2]), (0.85, 0.15, 0.1, 1.0), mass=0.12, friction=1.5),
         ),
         description="a can on a table and a tray to put it in, both placed at random",
         contact=ContactConfig(cone="elliptic", impratio=10.0),  # grasping friction, as in the handover
@@ -122,9 +124,9 @@ def layout(task: TaskSpec, seed: int) -> dict[str, Pose2D]:
     """Where each free prop starts in episode `seed`."""
     rng = np.random.default_rng([seed, 0x7A5C])
     if task.name == "pick-place":
-        can = _sample(rng, (0.34, 0.54), (-0.35, -0.05), TABLE_TOP + CAN[2], 30.0)
+        can = _sample(rng, (0.19, 0.39), (-0.33, -0.03), TABLE_TOP + CAN[2], 30.0)
         while True:  # the tray anywhere the right hand reaches that leaves the can standing clear of it
-            tray = _sample(rng, (0.32, 0.50), (-0.30, 0.12), TABLE_TOP + 0.006, 30.0)
+            tray = _sample(rng, (0.22, 0.36), (-0.30, 0.10), TABLE_TOP + 0.006, 30.0)
             if math.hypot(tray.x - can.x, tray.y - can.y) > CLEARANCE:
                 return {"can": can, "tray": tray}
     stool = _sample(rng, (0.38, 0.58), (-0.30, 0.0), STOOL_TOP / 2, 30.0)

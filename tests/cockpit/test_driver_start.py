@@ -35,7 +35,10 @@ def drive_once(port: int, start_at: float | None) -> list[tuple[float, float]]:
     session = open_session(ZenohOptions(listen=[f"tcp/127.0.0.1:{port}"]))
     try:
         device = ClockInput(profile, 20)
-        Driver(DriveConfig(rate_hz=50, start_at=start_at), profile, device, session, ShutdownSignal()).run()
+        # rt_priority 0: the sender loop runs on this (pytest's) thread, which must stay a normal
+        # thread, or every process the later tests start would inherit SCHED_FIFO from it
+        cfg = DriveConfig(rate_hz=50, start_at=start_at, rt_priority=0)
+        Driver(cfg, profile, device, session, ShutdownSignal()).run()
         return device.times
     finally:
         session.close()

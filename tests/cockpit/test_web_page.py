@@ -92,6 +92,8 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
     try:
         page = open_page(browser, web_port)
         sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=ms(15))
+        # while the 8 s script still drives: on a loaded machine the video checks below can outlast it
+        sync_api.expect(page.locator("#lease")).to_contain_text("you")
         sync_api.expect(page.locator("#video")).to_be_visible(timeout=ms(10))
         first = element_image(page, "#video")
         time.sleep(scaled(0.5))
@@ -101,7 +103,6 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         assert first.std() > 10 and second.std() > 10, "video image is blank"
         assert np.abs(first.astype(int) - second.astype(int)).mean() > 1.0, "video image did not change"
         sync_api.expect(page.locator("#videostat")).to_contain_text("fps")
-        sync_api.expect(page.locator("#lease")).to_contain_text("you")
         # The live figures: when the page painted each frame, and the command path hop by hop.
         sync_api.expect(page.locator("#videostat")).to_contain_text("capture→shown", timeout=ms(5))
         sync_api.expect(page.locator("#stages")).to_contain_text("device → PD target", timeout=ms(5))

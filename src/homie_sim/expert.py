@@ -1,0 +1,241 @@
+"""A scripted demonstrator for the task scenes: it knows where the can truly is, and drives.
+
+π_auto learns from demonstrations, and 100 of them per task are more than anyone records
+by hand for a test. The expert plays an operator who sees the true scene: it reads the
+world's qpos (the robot's sim state), and moves the right arm through a list of phases
+(above the can, down, close, lift, carry, lower, open, away, home), each ending at a hand
+pose said in world coordinates and turned into arm joints by `reach.solve_arm`, solved
+when the phase starts from the robot's pose at that moment, so a squat or a sway between
+phases is taken into account. Between phase ends the arm joints move on a minimum-jerk
+curve; the hand closes and the height command changes the same way.
+
+Each episode's expert varies (`variation` seeded per episode): its phase durations, the
+approach's height and yaw, the grip's depth and how far the hand closes, so that no two
+demonstrations are the same motion. It returns `TeleopFrame`s, the cockpit's input
+currency, so it can stand behind the cockpit's input seam (`--input expert TASK`) and every
+demonstration travels the path a human's does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from homie_common.profiles import RobotProfile
+from homie_drive.frame import TeleopFrame
+from homie_sim.reach import hand_frame, solve_arm
+from homie_sim.scene import build_spec
+from homie_sim.tasks import CAN, ROBOT, TRAY, TaskSpec
+
+STAND_HEIGHT = 0.74
+
+
+@dataclass(frozen=True)
+class Variation:
+    """How one episode's demonstration differs from the nominal one."""
+
+    speed: float = 1.0  # phase durations are divided by this
+    approach_up: float = 0.10  # m above the grip point before descending
+    approach_yaw: float = 0.0  # rad, the fingers' heading off the can's nearest face
+    grip_depth: float = -0.015  # m, the grip point below the can's centre (negative: above)
+    close: float = 1.0  # fraction of the profile's closed hand
+    squat_height: float = 0.42  # m, the height command while picking off the stool
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> Variation:
+        return cls(speed=float(rng.uniform(0.85, 1.2)), approach_up=float(rng.uniform(0.08, 0.13)),
+                   approach_yaw=float(np.radians(rng.uniform(-10.0, 10.0))), grip_depth=float(rng.uniform(-0.025, 0.0)),
+                   close=float(rng.uniform(0.85, 1.0)), squat_height=float(rng.uniform(0.40, 0.45)))
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str
+    duration: float  # s, before the variation's speed
+    target: Callable[[ExpertPlan, np.ndarray], np.ndarray | None] | None = None  # grip point from the qpos; None: keep
+    hand: float | None = None  # closed fraction at the phase's end; None: keep
+    height: float | None = None  # loco height command at the phase's end; None: keep
+    home: bool = False  # the arm goes back to the default pose
+    aim: bool = False  # the fingers point from the shoulder toward the target (carrying), not along the can
+
+
+def _min_jerk(tau: float) -> float:
+    tau = min(max(tau, 0.0), 1.0)
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
+class ExpertPlan:
+    """One episode's demonstration, driven by the world's qpos (`qpos_source`) as it goes."""
+
+    def __init__(self, task: TaskSpec, profile: RobotProfile, qpos_source: Callable[[], np.ndarray | None],
+                 variation: Variation = Variation(), model: mujoco.MjModel | None = None) -> None:
+        self.task, self.profile, self.qpos_source, self.v = task, profile, qpos_source, variation
+        self.model = model if model is not None else build_spec(profile, task.scene, [ROBOT]).compile()
+        self.data = mujoco.MjData(self.model)
+        self.phases = _PHASES[task.name]
+        self.arm_idx = profile.arm_idx
+        default = profile.default_pose
+        self.arms = default[self.arm_idx].copy()  # 14, left then right
+        self.hand = 0.0
+        self.height = STAND_HEIGHT
+        self._from = (self.arms.copy(), self.hand, self.height)
+        self._to = self._from
+        self._phase = -1
+        self._t_phase = 0.0
+        self._ends = np.cumsum([p.duration / variation.speed for p in self.phases])
+        self.failed: str | None = None  # why a phase could not be planned (the can out of reach)
+        self._heading: float | None = None
+        self._qadr: np.ndarray | None = None
+
+    @property
+    def duration(self) -> float:
+        return float(self._ends[-1])
+
+    @property
+    def phase(self) -> str:
+        return self.phases[self._phase].name if self._phase >= 0 else "start"
+
+    # ---- world facts -----------------------------------------------------------------------
+    def body(self, qpos: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+        b = self.data.body(name)
+        return b.xpos.copy(), b.xmat.reshape(3, 3).copy()
+
+    def can_heading(self, qpos: np.ndarray) -> float:
+        """The heading of the can's face nearest to pointing forward (a box is 4-fold symmetric)."""
+        _, rot = self.body(qpos, "can")
+        yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
+        return float((yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+
+    def palm_down(self, heading: float) -> np.ndarray:
+        h = heading + self.v.approach_yaw
+        return hand_frame((np.cos(h), np.sin(h), 0.0), (0.0, 0.0, -1.0), "right")
+
+    # ---- stepping --------------------------------------------------------------------------
+    def read(self, t: float) -> TeleopFrame | None:
+        """The frame at `t` s into the episode; None once the plan is over (or could not go on)."""
+        if self.failed is not None or t >= self.duration:
+            return None
+        k = int(np.searchsorted(self._ends, t, side="right"))
+        while self._phase < k:
+            self._start(self._phase + 1)
+            if self.failed is not None:
+                return None
+        start = self._ends[k - 1] if k > 0 else 0.0
+        s = _min_jerk((t - start) / (self._ends[k] - start))
+        (a0, h0, z0), (a1, h1, z1) = self._from, self._to
+        self.arms, self.hand, self.height = a0 + s * (a1 - a0), h0 + s * (h1 - h0), z0 + s * (z1 - z0)
+        return self.frame()
+
+    def frame(self) -> TeleopFrame:
+        p = self.profile
+        hands = np.concatenate([np.zeros(7), self.hand * np.asarray(p.hand_poses["right_closed"])])
+        return TeleopFrame(loco=np.array([0.0, 0.0, 0.0, self.height]), arms=self.arms.copy(), hands=hands,
+                           waist_yaw=0.0)
+
+    def _start(self, k: int) -> None:
+        self._phase = k
+        ph = self.phases[k]
+        self._from = self._to
+        arms, hand, height = (x.copy() if isinstance(x, np.ndarray) else x for x in self._to)
+        if ph.home:
+            arms = self.profile.default_pose[self.arm_idx].copy()
+        elif ph.target is not None:
+            qpos = self.qpos_source()
+            if qpos is None:
+                self.failed = "no world state to plan from"
+                return
+            target = ph.target(self, qpos)
+            if self._heading is None:  # the approach's heading, from the can's faces
+                self._heading = self.can_heading(qpos)
+            heading = self._heading
+            if ph.aim:  # a can in the hand turns with it; what matters is that the arm reaches
+                shoulder, _ = self.body(qpos, f"{ROBOT}/right_shoulder_pitch_link")
+                heading = float(np.arctan2(target[1] - shoulder[1], target[0] - shoulder[0]))
+            rot = self.palm_down(heading)
+            seed = arms[7:]
+            q = qpos.copy()
+            q[self._arm_qadr()] = arms  # plan from where the arm is commanded to be
+            sol = solve_arm(self.model, q, f"{ROBOT}/", "right", target, rot, q0=seed)
+            if sol.position_error > 0.02:
+                self.failed = f"{ph.name}: the hand cannot reach {np.round(target, 3)} ({sol.position_error:.3f} m off)"
+                return
+            arms[7:] = sol.q
+        if ph.hand is not None:
+            hand = ph.hand * self.v.close if ph.hand > 0 else 0.0
+        if ph.height is not None:
+            height = self.v.squat_height if ph.height < 0 else ph.height
+        self._to = (arms, hand, height)
+
+    def _arm_qadr(self) -> np.ndarray:
+        if self._qadr is None:
+            names = [self.profile.joint_names[i] for i in self.arm_idx]
+            self._qadr = np.array([self.model.jnt_qposadr[self.model.joint(f"{ROBOT}/{n}").id] for n in names])
+        return self._qadr
+
+
+# Grip-point targets, from the qpos at the phase's start.
+def _raise(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    """Higher above the can than the approach: from the hanging arm to here the fingers pass above it."""
+    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up + 0.06)
+
+
+def _above_can(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up)
+
+
+def _at_can(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    return e.body(q, "can")[0] - (0.0, 0.0, e.v.grip_depth)
+
+
+def _lifted(up: float) -> Callable[[ExpertPlan, np.ndarray], np.ndarray]:
+    def target(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+        return e.body(q, "can")[0] + (0.0, 0.0, up)
+    return target
+
+
+def _over_tray(drop: float) -> Callable[[ExpertPlan, np.ndarray], np.ndarray]:
+    """Above the tray's centre: the can's bottom `drop` m above the tray floor."""
+    def target(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+        tray, _ = e.body(q, "tray")
+        return tray + (0.0, 0.0, 0.005 + CAN[2] + drop - e.v.grip_depth)
+    return target
+
+
+def _back(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    """Straight up out of the tray, the open fingers clear of the can and the walls."""
+    tray, _ = e.body(q, "tray")
+    return tray + (0.0, 0.0, TRAY[2] + CAN[2] * 2 + 0.08)
+
+
+_PHASES: dict[str, tuple[Phase, ...]] = {
+    "pick-place": (
+        Phase("settle", 1.5),
+        Phase("raise", 1.5, _raise, hand=0.0),
+        Phase("above", 1.2, _above_can),
+        Phase("down", 1.5, _at_can),
+        Phase("close", 1.0, hand=1.0),
+        Phase("lift", 1.5, _lifted(0.12)),
+        Phase("carry", 2.0, _over_tray(0.10), aim=True),
+        Phase("lower", 1.2, _over_tray(0.015), aim=True),
+        Phase("open", 0.8, hand=0.0),
+        Phase("away", 1.2, _back, aim=True),
+        Phase("home", 2.0, home=True),
+        Phase("wait", 2.0),
+    ),
+    "squat-pick": (
+        Phase("settle", 1.5),
+        Phase("squat", 3.0, height=-1.0),
+        Phase("raise", 1.5, _raise, hand=0.0),
+        Phase("above", 1.2, _above_can),
+        Phase("down", 1.5, _at_can),
+        Phase("close", 1.0, hand=1.0),
+        Phase("lift", 1.2, _lifted(0.08)),
+        Phase("stand", 3.0, height=STAND_HEIGHT),
+        Phase("hold", 3.0),
+    ),
+}
