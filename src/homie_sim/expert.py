@@ -26,11 +26,12 @@ import numpy as np
 
 from homie_common.profiles import RobotProfile
 from homie_drive.frame import TeleopFrame
-from homie_sim.reach import hand_frame, solve_arm
+from homie_sim.reach import DEX3_GRIP, hand_frame, solve_arm
 from homie_sim.scene import build_spec
 from homie_sim.tasks import CAN, ROBOT, TRAY, TaskSpec
 
 STAND_HEIGHT = 0.74
+SQUAT, REACH = -1.0, -2.0  # Phase.height placeholders: the variation's squat and table heights
 
 
 @dataclass(frozen=True)
@@ -43,12 +44,14 @@ class Variation:
     grip_depth: float = -0.015  # m, the grip point below the can's centre (negative: above)
     close: float = 1.0  # fraction of the profile's closed hand
     squat_height: float = 0.42  # m, the height command while picking off the stool
+    reach_height: float = 0.64  # m, the height command while working at the table
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> Variation:
         return cls(speed=float(rng.uniform(0.85, 1.2)), approach_up=float(rng.uniform(0.08, 0.13)),
                    approach_yaw=float(np.radians(rng.uniform(-10.0, 10.0))), grip_depth=float(rng.uniform(-0.025, 0.0)),
-                   close=float(rng.uniform(0.85, 1.0)), squat_height=float(rng.uniform(0.40, 0.45)))
+                   close=float(rng.uniform(0.85, 1.0)), squat_height=float(rng.uniform(0.40, 0.45)),
+                   reach_height=float(rng.uniform(0.62, 0.66)))
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,7 @@ class Phase:
     height: float | None = None  # loco height command at the phase's end; None: keep
     home: bool = False  # the arm goes back to the default pose
     aim: bool = False  # the fingers point from the shoulder toward the target (carrying), not along the can
+    tolerance: float = 0.02  # m: a phase whose IK ends further from its target gives the episode up
 
 
 def _min_jerk(tau: float) -> float:
@@ -105,11 +109,18 @@ class ExpertPlan:
         b = self.data.body(name)
         return b.xpos.copy(), b.xmat.reshape(3, 3).copy()
 
-    def can_heading(self, qpos: np.ndarray) -> float:
-        """The heading of the can's face nearest to pointing forward (a box is 4-fold symmetric)."""
+    def aim(self, qpos: np.ndarray, target: np.ndarray) -> float:
+        """The heading from the right shoulder to `target`: where a reaching arm points naturally."""
+        shoulder, _ = self.body(qpos, f"{ROBOT}/right_shoulder_pitch_link")
+        return float(np.arctan2(target[1] - shoulder[1], target[0] - shoulder[0]))
+
+    def can_headings(self, qpos: np.ndarray, target: np.ndarray) -> list[float]:
+        """Headings along the can's faces (a box is 4-fold symmetric), nearest to the arm's aim first."""
         _, rot = self.body(qpos, "can")
-        yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
-        return float((yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+        yaw, aim = float(np.arctan2(rot[1, 0], rot[0, 0])), self.aim(qpos, target)
+        faces = [yaw + k * np.pi / 2 for k in range(4)]
+        off = [abs((f - aim + np.pi) % (2 * np.pi) - np.pi) for f in faces]
+        return [aim + (f - aim + np.pi) % (2 * np.pi) - np.pi for _, f in sorted(zip(off, faces))][:2]
 
     def palm_down(self, heading: float) -> np.ndarray:
         h = heading + self.v.approach_yaw
@@ -150,25 +161,27 @@ class ExpertPlan:
                 self.failed = "no world state to plan from"
                 return
             target = ph.target(self, qpos)
-            if self._heading is None:  # the approach's heading, from the can's faces
-                self._heading = self.can_heading(qpos)
-            heading = self._heading
-            if ph.aim:  # a can in the hand turns with it; what matters is that the arm reaches
-                shoulder, _ = self.body(qpos, f"{ROBOT}/right_shoulder_pitch_link")
-                heading = float(np.arctan2(target[1] - shoulder[1], target[0] - shoulder[0]))
-            rot = self.palm_down(heading)
-            seed = arms[7:]
             q = qpos.copy()
             q[self._arm_qadr()] = arms  # plan from where the arm is commanded to be
-            sol = solve_arm(self.model, q, f"{ROBOT}/", "right", target, rot, q0=seed)
-            if sol.position_error > 0.02:
+            if ph.aim:  # a can in the hand turns with it; what matters is that the arm reaches
+                headings = [self.aim(qpos, target)]
+            elif self._heading is None:  # the grasp's heading: along one of the can's faces
+                headings = self.can_headings(qpos, target)
+            else:
+                headings = [self._heading]
+            sols = [(solve_arm(self.model, q, f"{ROBOT}/", "right", target, self.palm_down(h), q0=arms[7:]), h)
+                    for h in headings]
+            sol, heading = min(sols, key=lambda sh: sh[0].position_error)
+            if not ph.aim and self._heading is None:
+                self._heading = heading
+            if sol.position_error > ph.tolerance:
                 self.failed = f"{ph.name}: the hand cannot reach {np.round(target, 3)} ({sol.position_error:.3f} m off)"
                 return
             arms[7:] = sol.q
         if ph.hand is not None:
             hand = ph.hand * self.v.close if ph.hand > 0 else 0.0
         if ph.height is not None:
-            height = self.v.squat_height if ph.height < 0 else ph.height
+            height = {SQUAT: self.v.squat_height, REACH: self.v.reach_height}.get(ph.height, ph.height)
         self._to = (arms, hand, height)
 
     def _arm_qadr(self) -> np.ndarray:
@@ -179,9 +192,17 @@ class ExpertPlan:
 
 
 # Grip-point targets, from the qpos at the phase's start.
+def _hand_up(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    """Straight up from where the hanging hand's grip point is: clear of the table and the can."""
+    e.data.qpos[:] = q
+    mujoco.mj_kinematics(e.model, e.data)
+    wrist = e.data.body(f"{ROBOT}/right_wrist_yaw_link")
+    return wrist.xpos + wrist.xmat.reshape(3, 3) @ np.asarray(DEX3_GRIP["right"]) + (-0.02, 0.0, 0.10)
+
+
 def _raise(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
     """Higher above the can than the approach: from the hanging arm to here the fingers pass above it."""
-    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up + 0.06)
+    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up + 0.03)
 
 
 def _above_can(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
@@ -214,23 +235,26 @@ def _back(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
 
 _PHASES: dict[str, tuple[Phase, ...]] = {
     "pick-place": (
-        Phase("settle", 1.5),
-        Phase("raise", 1.5, _raise, hand=0.0),
-        Phase("above", 1.2, _above_can),
+        Phase("settle", 1.0),
+        Phase("crouch", 2.0, height=REACH),
+        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),
+        Phase("raise", 1.2, _raise, tolerance=0.05),
+        Phase("above", 1.0, _above_can),
         Phase("down", 1.5, _at_can),
         Phase("close", 1.0, hand=1.0),
         Phase("lift", 1.5, _lifted(0.12)),
         Phase("carry", 2.0, _over_tray(0.10), aim=True),
         Phase("lower", 1.2, _over_tray(0.015), aim=True),
         Phase("open", 0.8, hand=0.0),
-        Phase("away", 1.2, _back, aim=True),
-        Phase("home", 2.0, home=True),
+        Phase("away", 1.2, _back, aim=True, tolerance=0.05),
+        Phase("home", 2.0, home=True, height=STAND_HEIGHT),
         Phase("wait", 2.0),
     ),
     "squat-pick": (
         Phase("settle", 1.5),
-        Phase("squat", 3.0, height=-1.0),
-        Phase("raise", 1.5, _raise, hand=0.0),
+        Phase("squat", 3.0, height=SQUAT),
+        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),
+        Phase("raise", 1.2, _raise, tolerance=0.05),
         Phase("above", 1.2, _above_can),
         Phase("down", 1.5, _at_can),
         Phase("close", 1.0, hand=1.0),

@@ -30,7 +30,12 @@ import numpy as np
 from homie_sim.scene import ContactConfig, Placement, Prop, SceneConfig, yaw_quat
 
 ROBOT = "g1a"  # task scenes hold one robot; its elements are named g1a/...
-TABLE_TOP = 0.70  # m: the can's top 3.6 cm below a standing G1's hanging right hand, in its palm-down reach
+# The can's top 7 cm below where a standing G1's right hand hangs (its arm sags onto anything
+# higher and drags it); the expert squats a little to reach down (expert.py). The table is a
+# slab on four legs, so the knees have room under it when the robot squats.
+TABLE_TOP = 0.60  # m
+TABLE = (0.25, 0.45, 0.02)  # the slab's half extents
+TABLE_AT = (0.38, -0.05)  # its centre; the front edge 0.13 m ahead of the pelvis
 CAN = (0.025, 0.025, 0.05)  # half extents: a 5 x 5 x 10 cm can, what a Dex3-1 hand closes around
 TRAY = (0.08, 0.08, 0.03)  # inner half extents and wall height
 STOOL_TOP = 0.2
@@ -79,7 +84,10 @@ PICK_PLACE = TaskSpec(
         name="pick-place",
         placements=(Placement(0.0, 0.0, 0.0),),
         props=(
-            Prop("table", "box", (0.25, 0.45, TABLE_TOP / 2), (0.40, -0.05, TABLE_TOP / 2), (0.55, 0.42, 0.3, 1.0)),
+            Prop("table", "box", TABLE, (*TABLE_AT, TABLE_TOP - TABLE[2]), (0.55, 0.42, 0.3, 1.0)),
+            *(Prop(f"table_leg_{i}", "box", (0.02, 0.02, (TABLE_TOP - 2 * TABLE[2]) / 2),
+                   (TABLE_AT[0] + sx * (TABLE[0] - 0.02), TABLE_AT[1] + sy * (TABLE[1] - 0.02), (TABLE_TOP - 2 * TABLE[2]) / 2),
+                   (0.45, 0.34, 0.24, 1.0)) for i, (sx, sy) in enumerate(((-1, -1), (-1, 1), (1, -1), (1, 1)))),
             Prop("tray", "tray", TRAY, (0.3, 0.0, TABLE_TOP + 0.006), (0.2, 0.35, 0.75, 1.0), mass=0.8),
             Prop("can", "box", CAN, (0.3, -0.2, TABLE_TOP + CAN[2]), (0.85, 0.15, 0.1, 1.0), mass=0.12, friction=1.5),
         ),
@@ -124,9 +132,9 @@ def layout(task: TaskSpec, seed: int) -> dict[str, Pose2D]:
     """Where each free prop starts in episode `seed`."""
     rng = np.random.default_rng([seed, 0x7A5C])
     if task.name == "pick-place":
-        can = _sample(rng, (0.19, 0.39), (-0.33, -0.03), TABLE_TOP + CAN[2], 30.0)
+        can = _sample(rng, (0.18, 0.38), (-0.33, -0.03), TABLE_TOP + CAN[2], 30.0)
         while True:  # the tray anywhere the right hand reaches that leaves the can standing clear of it
-            tray = _sample(rng, (0.22, 0.36), (-0.30, 0.10), TABLE_TOP + 0.006, 30.0)
+            tray = _sample(rng, (0.20, 0.36), (-0.30, 0.06), TABLE_TOP + 0.006, 30.0)
             if math.hypot(tray.x - can.x, tray.y - can.y) > CLEARANCE:
                 return {"can": can, "tray": tray}
     stool = _sample(rng, (0.38, 0.58), (-0.30, 0.0), STOOL_TOP / 2, 30.0)
