@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--emulate-script", metavar="FILE", help="motion script for --emulate (default: a looping demo)")
     p.add_argument("--web", metavar="HOST:PORT", help="serve the operator's web page (FPV, status, controls)")
+    p.add_argument("--reset-scene", type=int, metavar="SEED",
+                   help="a simulated task scene: once holding the lease, start a new episode laid out for SEED "
+                        "(-1: the next seed)")
     p.add_argument("--camera", default="head", help="video camera shown on the web page (default head)")
     p.add_argument("--json", type=Path, metavar="FILE",
                    help="write a JSON summary of what was sent on exit")
@@ -88,12 +91,18 @@ def run(argv: list[str]) -> int:
     from homie_drive.driver import Driver
     from homie_drive.status import StatusLine
 
+    if hasattr(device, "attach"):
+        device.attach(session, cfg.robot)
     cockpit = Driver(cfg, profile, device, session, shutdown, StatusLine())
     web = video = None
     try:
         if args.web:
             web, video = _start_web(args, cockpit, session)
         cockpit.take_control()
+        if args.reset_scene is not None:
+            reply = cockpit.reset_scene(None if args.reset_scene < 0 else args.reset_scene)
+            if reply is None or not reply.ok:
+                raise RuntimeError(f"scene reset refused: {'no answer' if reply is None else reply.reason}")
         stats = cockpit.run()
         links = describe_links(session)  # which link each stream rode, for --json
         if web is not None and not shutdown.is_set():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import av
 import cv2
@@ -63,6 +64,21 @@ def test_video_has_one_frame_per_row_in_the_codec_asked_for(tmp_path, codec):
     assert info["features"]["observation.images.head"]["info"]["video.codec"] == codec
     if codec == "h264":  # OpenCV's own decoder reads it too
         assert cv2.VideoCapture(str(path)).read()[0]
+
+
+def test_the_av1_encoder_leaves_no_thread_real_time(tmp_path):
+    """SVT-AV1 under root makes its threads SCHED_FIFO; the writer puts them back."""
+    frames = [np.full((48, 64, 3), i * 20, np.uint8) for i in range(12)]
+
+    def watched():
+        for i, f in enumerate(frames):
+            if i == 6:  # mid-episode, with the encoder's threads running
+                watched.during = videofile._realtime_threads()
+            yield f
+
+    assert videofile.encode(watched(), tmp_path / "a.mp4", fps=10, name="av1") == 12
+    assert watched.during == set()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
 def test_an_unknown_codec_is_refused_by_name(tmp_path):

@@ -2,7 +2,8 @@
 
 A device turns "now" into a `TeleopFrame` (`homie_drive.frame`); it is registered by name
 in `INPUTS` and chosen with `homie-cockpit --input NAME [ARG]`. A new device is one
-module and one row.
+module and one row. A device that needs the wire itself (the expert reads the sim state)
+has `attach(session, robot)`, called once the cockpit's session is open.
 """
 
 from __future__ import annotations
@@ -47,11 +48,20 @@ def _rig(arg: str | None, profile: RobotProfile) -> InputDevice:
         raise InputError(str(e)) from None
 
 
+def _expert(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.inputs.expert import ExpertInput
+
+    if not arg:
+        raise InputError("--input expert needs a TASK (pick-place or squat-pick)")
+    return ExpertInput(arg, profile)
+
+
 INPUTS: dict[str, Callable[[str | None, RobotProfile], InputDevice]] = {
     "script": _script,
     "keyboard": _keyboard,
     "exo": _exo,  # exoskeleton arms: `--input exo PORT[,PORT2]`
     "rig": _rig,  # exo + gloves + pedals: `--input rig FILE` (see homie_cockpit.devices.rig.config)
+    "expert": _expert,  # the task scenes' demonstrator: `--input expert TASK` (a simulated robot only)
 }
 
 

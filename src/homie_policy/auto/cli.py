@@ -9,7 +9,7 @@ import logging
 import sys
 from pathlib import Path
 
-from homie_cli.commands import console
+from homie_cli.commands import Subcommand, console, dispatch, program_parser
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 
 
@@ -36,8 +36,17 @@ def train_main(argv: list[str] | None = None) -> int:
     return 0
 
 
+SUBCOMMANDS = {
+    "collect": Subcommand("record N expert demonstrations of a task scene, unattended", "homie_policy.collect:main"),
+}
+
+
 def policy_main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="homie-policy", description="π_auto drives the robot (an operator may take over)")
+    return dispatch(sys.argv[1:] if argv is None else argv, SUBCOMMANDS, policy_run)
+
+
+def policy_run(argv: list[str]) -> int:
+    p = program_parser("homie-policy", "π_auto drives the robot (an operator may take over)", SUBCOMMANDS)
     p.add_argument("--checkpoint", type=Path, required=True)
     p.add_argument("--robot", default="g1a")
     p.add_argument("--profile", default="g1")

@@ -89,6 +89,8 @@ class Episode:
     vectors: dict[str, np.ndarray]
     images: dict[str, list[Image]]
     times: np.ndarray | None = None  # [T] when each frame was taken (monotonic s), where known
+    success: bool | None = None  # a task scene's verdict when the episode ended (None: no task)
+    seed: int | None = None  # the task scene's layout
 
     @property
     def length(self) -> int:
@@ -218,7 +220,10 @@ class LeRobotWriter:
         first = self.episodes[-1]["dataset_to_index"] if self.episodes else 0
         task_index = self._task_index(episode.task)
         row: dict = {"episode_index": idx, "tasks": [episode.task], "length": n,
-                     "dataset_from_index": first, "dataset_to_index": first + n}
+                     "dataset_from_index": first, "dataset_to_index": first + n,
+                     # homie's own columns: the simulator's verdict (1, 0; -1 where no task ran) and layout
+                     "homie/success": -1 if episode.success is None else int(episode.success),
+                     "homie/seed": -1 if episode.seed is None else int(episode.seed)}
         loc = _locate(idx)
         row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})

@@ -15,7 +15,7 @@ import zenoh
 
 from homie_common.keys import RobotKeys
 from homie_common.packet import CommandPacket, decode
-from homie_common.state import RobotState
+from homie_common.state import RobotState, SimTask, unpack_sim_task
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,30 @@ class LatestCommands:
     def of(self, source_id: int | None) -> Stamped | None:
         with self._lock:
             return None if source_id is None else self._by_source.get(source_id)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class LatestTask:
+    """The task episode a simulated task scene reports with its sim state (None elsewhere)."""
+
+    def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
+        self._lock = threading.Lock()
+        self._latest: SimTask | None = None
+        self._sub = session.declare_subscriber(keys.sim_state, self._on)
+
+    def _on(self, sample: zenoh.Sample) -> None:
+        try:
+            task = unpack_sim_task(sample.payload.to_bytes())
+        except ValueError:
+            return
+        with self._lock:
+            self._latest = task
+
+    def latest(self) -> SimTask | None:
+        with self._lock:
+            return self._latest
 
     def close(self) -> None:
         self._sub.undeclare()

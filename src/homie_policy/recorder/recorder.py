@@ -16,7 +16,7 @@ from homie_common.rate import RateLoop
 from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
 from homie_policy.recorder.episodes import SegmentConfig, Segmenter
 from homie_policy.recorder.frames import FrameBuilder
-from homie_policy.recorder.live import LatestCommands, LatestStates
+from homie_policy.recorder.live import LatestCommands, LatestStates, LatestTask
 from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.record")
@@ -48,6 +48,7 @@ class RecorderStats:
     saved_episodes: int = 0
     saved_frames: int = 0
     robot_seen: bool = False  # a fresh state from the robot arrived at least once
+    successes: int = 0  # saved episodes a task scene judged successful
 
 
 class Recorder:
@@ -63,6 +64,7 @@ class Recorder:
                         len(self.writer.removed_orphans), ", ".join(self.writer.removed_orphans))
         self.states = LatestStates(session, keys)
         self.commands = LatestCommands(session, keys)
+        self.task = LatestTask(session, keys)
         self.video = VideoReceiver(session, cfg.robot, cfg.camera)
         self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
@@ -111,14 +113,20 @@ class Recorder:
     def _save(self, episode) -> bool:
         """Write it; True once the asked number of episodes is saved."""
         t0 = time.monotonic()
+        task = self.task.latest()  # a task scene's verdict stays latched until its next reset
+        if task is not None:
+            episode.success, episode.seed = task.success, task.seed
+            self.stats.successes += task.success
         idx = self.writer.append(episode)
         self.stats.saved_episodes += 1
         self.stats.saved_frames += episode.length
-        log.info("episode %d saved: %d frames (%.1f s) in %.2f s", idx, episode.length, episode.length / self.cfg.fps,
-                 time.monotonic() - t0)
+        verdict = "" if episode.success is None else f", seed {episode.seed}: {'success' if episode.success else 'failed'}"
+        log.info("episode %d saved: %d frames (%.1f s) in %.2f s%s", idx, episode.length, episode.length / self.cfg.fps,
+                 time.monotonic() - t0, verdict)
         return self.cfg.episodes is not None and self.stats.saved_episodes >= self.cfg.episodes
 
     def close(self) -> None:
+        self.task.close()
         self.video.close()
         self.commands.close()
         self.states.close()

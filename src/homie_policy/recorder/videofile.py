@@ -4,6 +4,10 @@ Why not OpenCV's writer: the only codec its wheels can write is MPEG-4 Part 2, a
 the size of H.264 at the same look, and LeRobot's dataset tools refuse it. PyAV's wheels
 carry libx264 and SVT-AV1, both of which LeRobot decodes. One keyframe a second keeps a
 random access (a training sampler seeking to frame i) within `fps` decoded frames.
+
+SVT-AV1, started by root, makes its own threads and the caller's SCHED_FIFO: a recorder
+encoding an episode would then preempt the robot's control loop on the same machine. The
+encoder's threads are put back to the normal policy as soon as it has started.
 """
 
 from __future__ import annotations
@@ -39,10 +43,31 @@ def codec(name: str) -> VideoCodec:
     return CODECS[name]
 
 
+def _realtime_threads() -> set[int]:
+    """Thread ids of this process under a real-time scheduling policy."""
+    out = set()
+    for task in Path("/proc/self/task").iterdir():
+        try:
+            if os.sched_getscheduler(int(task.name)) in (os.SCHED_FIFO, os.SCHED_RR):
+                out.add(int(task.name))
+        except (OSError, ValueError):
+            continue  # the thread ended meanwhile
+    return out
+
+
+def _demote_new_realtime_threads(before: set[int]) -> None:
+    for tid in _realtime_threads() - before:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            continue
+
+
 def encode(frames: Iterable[np.ndarray], path: Path, fps: int, name: str = "h264") -> int:
     """Write BGR frames (all of one size) to `path`; returns how many were written."""
     c = codec(name)
     n = 0
+    realtime_before = _realtime_threads()
     with av.open(str(path), mode="w", format="mp4") as container:
         stream = None
         for bgr in frames:
@@ -54,6 +79,8 @@ def encode(frames: Iterable[np.ndarray], path: Path, fps: int, name: str = "h264
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(bgr), format="bgr24")
             for packet in stream.encode(frame):
                 container.mux(packet)
+            if n == 0:  # the encoder has started its threads
+                _demote_new_realtime_threads(realtime_before)
             n += 1
         if stream is not None:
             for packet in stream.encode(None):

@@ -1,0 +1,100 @@
+"""`--input expert TASK`: the task scenes' scripted demonstrator, as a cockpit input.
+
+The demonstrator (`homie_sim.expert`) needs the true scene: it reads the robot's sim state
+(`homie/<robot>/sim/state`, the world's qpos and the task episode), so this input is
+attached to the cockpit's Zenoh session once it is open. It plays one episode, the one
+the scene is in when the cockpit starts driving (`--reset-scene SEED` starts a fresh one),
+with the variation drawn from that episode's seed, and ends when its phases are over: the
+cockpit then releases the lease, the recorder closes the episode, and a collector
+(`homie-policy collect`) starts the next cockpit.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import numpy as np
+import zenoh
+
+from homie_common.keys import RobotKeys
+from homie_common.profiles import RobotProfile
+from homie_common.state import SimTask, unpack_sim_state, unpack_sim_task
+from homie_drive.frame import InputError, TeleopFrame
+
+log = logging.getLogger("homie.cockpit")
+WAIT_FOR_SCENE_S = 10.0
+
+
+class ExpertInput:
+    name = "expert"
+
+    def __init__(self, task: str, profile: RobotProfile) -> None:
+        from homie_sim.tasks import get_task
+
+        try:
+            self.task = get_task(task)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        self.profile = profile
+        self._lock = threading.Lock()
+        self._latest: tuple[float, np.ndarray, SimTask | None] | None = None
+        self._sub = None
+        self.plan = None
+        self.episode: SimTask | None = None
+
+    def attach(self, session: zenoh.Session, robot: str) -> None:
+        """Listen to the robot's sim state (the cockpit calls this once its session is open)."""
+        self._sub = session.declare_subscriber(RobotKeys(robot).sim_state, self._on_sim)
+
+    def _on_sim(self, sample: zenoh.Sample) -> None:
+        raw = sample.payload.to_bytes()
+        try:
+            qpos, task = unpack_sim_state(raw)[2], unpack_sim_task(raw)
+        except ValueError:
+            return
+        with self._lock:
+            self._latest = (time.monotonic(), qpos, task)
+
+    def qpos(self) -> np.ndarray | None:
+        with self._lock:
+            return None if self._latest is None else self._latest[1]
+
+    def start(self) -> None:
+        """Plan the episode from the first sim state after now (after any reset the cockpit made)."""
+        from homie_sim.expert import ExpertPlan, Variation
+
+        if self._sub is None:
+            raise InputError("the expert input needs the cockpit's session (attach) before it starts")
+        t0, deadline = time.monotonic(), time.monotonic() + WAIT_FOR_SCENE_S
+        while True:
+            with self._lock:
+                latest = self._latest
+            if latest is not None and latest[0] > t0:
+                break
+            if time.monotonic() > deadline:
+                raise InputError(f"no sim state from the robot within {WAIT_FOR_SCENE_S:g} s: is it "
+                                 f"`homie-robot --sim --scene {self.task.name}`?")
+            time.sleep(0.01)
+        _, _, task = latest
+        if task is None or task.name != self.task.name:
+            raise InputError(f"the robot runs {'no task' if task is None else 'task ' + task.name}, not {self.task.name}")
+        self.episode = task
+        variation = Variation.draw(np.random.default_rng([task.seed, 0xE4]))
+        self.plan = ExpertPlan(self.task, self.profile, self.qpos, variation)
+        log.info("expert: %s episode %d, seed %d, %.1f s (%s)", task.name, task.episode, task.seed,
+                 self.plan.duration, variation)
+
+    def read(self, t: float) -> TeleopFrame | None:
+        if self.plan is None:
+            return None
+        frame = self.plan.read(max(t, 0.0))
+        if frame is None and self.plan.failed:
+            log.warning("expert: gave the episode up: %s", self.plan.failed)
+        return frame
+
+    def close(self) -> None:
+        if self._sub is not None:
+            self._sub.undeclare()
+            self._sub = None
