@@ -13,52 +13,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
-import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 from homie_cli.commands import console
-from homie_common.keys import RobotKeys
-from homie_common.session import ZenohOptions, open_session
-from homie_common.state import SimTask, unpack_sim_task
+from homie_policy.simstack import ROBOT, SimStack, exe
 
-BIN = Path(sys.executable).parent
 EXPERT_SOURCE = 900
-
-
-def exe(name: str) -> str:
-    path = BIN / name
-    if not path.exists():
-        raise FileNotFoundError(f"{name} is not installed beside {sys.executable}: pip install 'homie[all]'")
-    return str(path)
-
-
-class Verdicts:
-    """The newest task status of the robot, by seed."""
-
-    def __init__(self, session, robot: str) -> None:
-        self._lock = threading.Lock()
-        self.latest: SimTask | None = None
-        self._sub = session.declare_subscriber(RobotKeys(robot).sim_state, self._on)
-
-    def _on(self, sample) -> None:
-        try:
-            task = unpack_sim_task(sample.payload.to_bytes())
-        except ValueError:
-            return
-        with self._lock:
-            self.latest = task
-
-    def of(self, seed: int) -> SimTask | None:
-        with self._lock:
-            t = self.latest
-        return t if t is not None and t.seed == seed else None
-
-    def close(self) -> None:
-        self._sub.undeclare()
 
 
 def saved_episodes(out: Path) -> int:
@@ -76,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="the first episode's layout; episode i takes seed + i (default 0)")
     p.add_argument("--port", type=int, default=7461, help="local Zenoh port of the processes started (default 7461)")
     p.add_argument("--size", default="320x240", help="camera image size (default 320x240)")
-    p.add_argument("--logs", type=Path, help="folder for the processes' logs (default: OUT/../OUT.logs)")
+    p.add_argument("--logs", type=Path, help="folder for the processes' logs (default: OUT.logs beside OUT)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the run's figures as JSON")
     return p
 
@@ -86,44 +48,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1:
         print("homie-policy collect: error: --episodes must be at least 1", file=sys.stderr)
         return 2
-    logs = args.logs or args.out.parent / f"{args.out.name}.logs"
-    logs.mkdir(parents=True, exist_ok=True)
-    endpoint = f"tcp/127.0.0.1:{args.port}"
     from homie_sim.tasks import get_task
 
     task = get_task(args.task)
-    procs: list[subprocess.Popen] = []
-
-    def start(name: str, cmd: list[str]) -> subprocess.Popen:
-        p = subprocess.Popen(cmd, stdout=open(logs / f"{name}.log", "ab"), stderr=subprocess.STDOUT,
-                             stdin=subprocess.DEVNULL)
-        procs.append(p)
-        return p
-
-    session = None
+    stack = SimStack(args.task, args.logs or args.out.parent / f"{args.out.name}.logs", args.port, args.seed, args.size)
     results: list[dict] = []
-    try:
-        start("robot", [exe("homie-robot"), "--sim", "--scene", args.task, "--seed", str(args.seed), "--listen", endpoint])
-        start("video", [exe("homie-video"), "--robot", "g1a", "--source", "sim", "--size", args.size, "--fps", "15",
-                        "--connect", endpoint])
-        start("record", [exe("homie-record"), "--out", str(args.out), "--task", task.description, "--size", args.size,
-                         "--connect", endpoint])
-        session = open_session(ZenohOptions(connect=[endpoint]))
-        verdicts = Verdicts(session, "g1a")
-        deadline = time.monotonic() + 60
-        while verdicts.latest is None:
-            if time.monotonic() > deadline or any(p.poll() is not None for p in procs):
-                raise RuntimeError(f"the robot, camera or recorder did not come up (logs in {logs})")
-            time.sleep(0.1)
-        before, t_start = saved_episodes(args.out), time.monotonic()
+    t_start = time.monotonic()
+    with stack:
+        stack.start({"record": [exe("homie-record"), "--out", str(args.out), "--task", task.description,
+                                "--size", args.size, "--connect", stack.endpoint]})
+        before = saved_episodes(args.out)
         for i in range(args.episodes):
             seed, t0 = args.seed + i, time.monotonic()
-            cockpit = start(f"cockpit-{seed}", [
-                exe("homie-cockpit"), "--robot", "g1a", "--connect", endpoint, "--input", "expert", args.task,
+            cockpit = stack.spawn(f"cockpit-{seed}", [
+                exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert", args.task,
                 "--reset-scene", str(seed), "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
-            rc = cockpit.wait(timeout=180)
-            procs.remove(cockpit)
-            verdict = verdicts.of(seed)
+            rc = stack.finish(cockpit, 180)
+            verdict = stack.verdicts.of(seed)
             ok = bool(verdict is not None and verdict.success)
             # the recorder closes the episode once driving has stopped for a while, then writes it
             wait_until = time.monotonic() + 30
@@ -136,18 +77,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{bar:<30}] {i + 1}/{args.episodes} seed {seed}: {'success' if ok else 'failed':7} "
                   f"expert {done}/{i + 1} ({100 * done / (i + 1):.0f} %), {results[-1]['wall_s']:.0f} s"
                   + ("" if ok else f" ({results[-1]['detail']})"), flush=True)
-        saved = saved_episodes(args.out) - before
-    finally:
-        if session is not None:
-            session.close()
-        for p in reversed(procs):  # the recorder first gets SIGINT: it writes the episode it holds
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+    saved = saved_episodes(args.out) - before
     n_ok = sum(r["success"] for r in results)
     summary = {"task": args.task, "episodes": len(results), "expert_successes": n_ok,
                "expert_success_rate": n_ok / max(len(results), 1), "saved_episodes": saved,

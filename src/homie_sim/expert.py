@@ -44,14 +44,14 @@ class Variation:
     grip_depth: float = -0.015  # m, the grip point below the can's centre (negative: above)
     close: float = 1.0  # fraction of the profile's closed hand
     squat_height: float = 0.42  # m, the height command while picking off the stool
-    reach_height: float = 0.64  # m, the height command while working at the table
+    reach_height: float = 0.59  # m, the height command while working at the table
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> Variation:
         return cls(speed=float(rng.uniform(0.85, 1.2)), approach_up=float(rng.uniform(0.08, 0.13)),
                    approach_yaw=float(np.radians(rng.uniform(-10.0, 10.0))), grip_depth=float(rng.uniform(-0.025, 0.0)),
                    close=float(rng.uniform(0.85, 1.0)), squat_height=float(rng.uniform(0.40, 0.45)),
-                   reach_height=float(rng.uniform(0.62, 0.66)))
+                   reach_height=float(rng.uniform(0.57, 0.61)))
 
 
 @dataclass(frozen=True)
@@ -63,7 +63,7 @@ class Phase:
     height: float | None = None  # loco height command at the phase's end; None: keep
     home: bool = False  # the arm goes back to the default pose
     aim: bool = False  # the fingers point from the shoulder toward the target (carrying), not along the can
-    tolerance: float = 0.02  # m: a phase whose IK ends further from its target gives the episode up
+    tolerance: float = 0.04  # m: a phase whose IK ends further from its target gives the episode up
 
 
 def _min_jerk(tau: float) -> float:
@@ -169,8 +169,11 @@ class ExpertPlan:
                 headings = self.can_headings(qpos, target)
             else:
                 headings = [self._heading]
-            sols = [(solve_arm(self.model, q, f"{ROBOT}/", "right", target, self.palm_down(h), q0=arms[7:]), h)
-                    for h in headings]
+            # from the commanded arm and, as a second start, from the rest pose: damped least
+            # squares can stall in a folded arm that a fresh start unfolds
+            starts = (arms[7:], self.profile.default_pose[self.arm_idx][7:])
+            sols = [(solve_arm(self.model, q, f"{ROBOT}/", "right", target, self.palm_down(h), q0=q0), h)
+                    for h in headings for q0 in starts]
             sol, heading = min(sols, key=lambda sh: sh[0].position_error)
             if not ph.aim and self._heading is None:
                 self._heading = heading
@@ -192,12 +195,16 @@ class ExpertPlan:
 
 
 # Grip-point targets, from the qpos at the phase's start.
-def _hand_up(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
-    """Straight up from where the hanging hand's grip point is: clear of the table and the can."""
+def _grip_point(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
     e.data.qpos[:] = q
     mujoco.mj_kinematics(e.model, e.data)
     wrist = e.data.body(f"{ROBOT}/right_wrist_yaw_link")
-    return wrist.xpos + wrist.xmat.reshape(3, 3) @ np.asarray(DEX3_GRIP["right"]) + (-0.02, 0.0, 0.10)
+    return wrist.xpos + wrist.xmat.reshape(3, 3) @ np.asarray(DEX3_GRIP["right"])
+
+
+def _hand_up(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    """Straight up from where the hanging hand's grip point is: clear of the table and the can."""
+    return _grip_point(e, q) + (-0.02, 0.0, 0.10)
 
 
 def _raise(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
@@ -228,16 +235,16 @@ def _over_tray(drop: float) -> Callable[[ExpertPlan, np.ndarray], np.ndarray]:
 
 
 def _back(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
-    """Straight up out of the tray, the open fingers clear of the can and the walls."""
+    """Straight up from where the open hand is, out of the tray, the fingers clear of the can and the walls."""
     tray, _ = e.body(q, "tray")
-    return tray + (0.0, 0.0, TRAY[2] + CAN[2] * 2 + 0.08)
+    return np.array([*_grip_point(e, q)[:2], tray[2] + TRAY[2] + CAN[2] * 2 + 0.08])
 
 
 _PHASES: dict[str, tuple[Phase, ...]] = {
     "pick-place": (
         Phase("settle", 1.0),
+        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),  # before the crouch lowers it onto the can
         Phase("crouch", 2.0, height=REACH),
-        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),
         Phase("raise", 1.2, _raise, tolerance=0.05),
         Phase("above", 1.0, _above_can),
         Phase("down", 1.5, _at_can),
@@ -247,13 +254,15 @@ _PHASES: dict[str, tuple[Phase, ...]] = {
         Phase("lower", 1.2, _over_tray(0.015), aim=True),
         Phase("open", 0.8, hand=0.0),
         Phase("away", 1.2, _back, aim=True, tolerance=0.05),
-        Phase("home", 2.0, home=True, height=STAND_HEIGHT),
+        # It stays crouched with the hand up: standing up from the crouch is where the shipped
+        # π_loco strays (it stepped 0.3-0.8 m away in 2 of 3 trials), and the hanging arm of a
+        # crouched robot would sweep the tray. A reset stands the robot up for the next episode.
         Phase("wait", 2.0),
     ),
     "squat-pick": (
         Phase("settle", 1.5),
+        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),  # before the squat lowers it onto the can
         Phase("squat", 3.0, height=SQUAT),
-        Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),
         Phase("raise", 1.2, _raise, tolerance=0.05),
         Phase("above", 1.2, _above_can),
         Phase("down", 1.5, _at_can),

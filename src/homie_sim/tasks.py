@@ -30,15 +30,16 @@ import numpy as np
 from homie_sim.scene import ContactConfig, Placement, Prop, SceneConfig, yaw_quat
 
 ROBOT = "g1a"  # task scenes hold one robot; its elements are named g1a/...
-# The can's top 7 cm below where a standing G1's right hand hangs (its arm sags onto anything
-# higher and drags it); the expert squats a little to reach down (expert.py). The table is a
-# slab on four legs, so the knees have room under it when the robot squats.
-TABLE_TOP = 0.60  # m
+# The can's top (0.65 m) 5 cm below the fingertips of a standing G1's hanging right hand: on a
+# 0.60 m table they touched the can as the robot settled and knocked it over. The expert
+# crouches to reach down (expert.py). The table is a slab on four legs, so the knees have room
+# under it when the robot crouches.
+TABLE_TOP = 0.55  # m
 TABLE = (0.25, 0.45, 0.02)  # the slab's half extents
 TABLE_AT = (0.38, -0.05)  # its centre; the front edge 0.13 m ahead of the pelvis
 CAN = (0.025, 0.025, 0.05)  # half extents: a 5 x 5 x 10 cm can, what a Dex3-1 hand closes around
 TRAY = (0.08, 0.08, 0.03)  # inner half extents and wall height
-STOOL_TOP = 0.2
+STOOL_TOP = 0.3
 # The can's and the tray's footprints as circles (half diagonals, the tray with its walls) plus 2 cm
 CLEARANCE = math.hypot(CAN[0], CAN[1]) + math.hypot(TRAY[0] + 0.01, TRAY[1] + 0.01) + 0.02
 
@@ -132,12 +133,12 @@ def layout(task: TaskSpec, seed: int) -> dict[str, Pose2D]:
     """Where each free prop starts in episode `seed`."""
     rng = np.random.default_rng([seed, 0x7A5C])
     if task.name == "pick-place":
-        can = _sample(rng, (0.18, 0.38), (-0.33, -0.03), TABLE_TOP + CAN[2], 30.0)
+        can = _sample(rng, (0.22, 0.42), (-0.33, -0.03), TABLE_TOP + CAN[2], 30.0)
         while True:  # the tray anywhere the right hand reaches that leaves the can standing clear of it
             tray = _sample(rng, (0.20, 0.36), (-0.30, 0.06), TABLE_TOP + 0.006, 30.0)
             if math.hypot(tray.x - can.x, tray.y - can.y) > CLEARANCE:
                 return {"can": can, "tray": tray}
-    stool = _sample(rng, (0.38, 0.58), (-0.30, 0.0), STOOL_TOP / 2, 30.0)
+    stool = _sample(rng, (0.30, 0.44), (-0.30, 0.0), STOOL_TOP / 2, 30.0)
     can_yaw = stool.yaw + float(np.radians(rng.uniform(-15.0, 15.0)))
     return {"stool": stool, "can": Pose2D(stool.x, stool.y, STOOL_TOP + CAN[2], can_yaw)}
 

@@ -1,6 +1,6 @@
 """The flywheel in simulation: two scripted demonstrations recorded by homie-record, π_auto
 trained on them by homie-train-auto, then homie-policy drives the robot there by itself
-as a SOURCE_AUTO lease holder."""
+as a SOURCE_AUTO lease holder, until an operator's cockpit takes the robot back."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from tests.timing import scaled
 pytestmark = pytest.mark.e2e
 ZERO = "0,0,0,0,0,0,0"
 REACH = ("-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "-0.6,-0.3,-0.2,0.9,-0.3,0.2,0.2")
+POLICY, OPERATOR = 901, 77
 TARGET = np.array([float(x) for side in REACH for x in side.split(",")])
 
 
@@ -68,14 +69,34 @@ def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path,
         assert np.abs(arms(start, rec)).max() < 0.1  # back at rest before π_auto starts
         stats = tmp_path / "policy.json"
         pol = Proc([console_script("homie-policy"), "--checkpoint", str(ckpt), "--connect", f"tcp/127.0.0.1:{port}",
-                    "--duration", "7", "--json", str(stats)], tmp_path / "policy.log")
+                    "--source-id", str(POLICY), "--duration", "40", "--json", str(stats)], tmp_path / "policy.log")
         driven = rec.wait_for(lambda s: s.lease_auto and s.mode == "auto", timeout=30)
         assert driven is not None, pol.output()
-        assert pol.wait(timeout=40) == 0, pol.output()
-        reached = [s for s in rec.snapshot() if s.lease_auto and s.mode == "auto"]
-        closest = min(np.abs(arms(s, rec) - TARGET).max() for s in reached)
-        assert closest < 0.15, f"π_auto got within {closest:.3f} rad of the demonstrated pose"
-        assert json.loads(stats.read_text())["inferences"] >= 20
+        near = rec.wait_for(lambda s: s.lease_auto and np.abs(arms(s, rec) - TARGET).max() < 0.15, timeout=15)
+        closest = min(np.abs(arms(s, rec) - TARGET).max() for s in rec.snapshot() if s.lease_auto and s.mode == "auto")
+        assert near is not None, f"π_auto got within {closest:.3f} rad of the demonstrated pose"
+
+        # An operator takes over while the policy is still sending: from then on the robot
+        # takes nothing from the policy and goes where the operator says.
+        script = tmp_path / "operator.txt"
+        script.write_text(f"0 {rec.arm_pose()}\n2.0 left_arm={ZERO} right_arm={ZERO}\n8.0\n")
+        op = cockpit(port, tmp_path / "operator.log", "--input", "script", str(script), "--source-id", str(OPERATOR))
+        took = rec.wait_for(lambda s: s.lease_holder == OPERATOR and not s.lease_auto, timeout=20)
+        assert took is not None, op.output()
+        before = took.counters["rejected"]["not_owner"]
+        home = rec.wait_for(lambda s: s.lease_holder == OPERATOR and np.abs(arms(s, rec)).max() < 0.15, timeout=20)
+        assert home is not None, "the robot did not follow the operator to rest"
+        time.sleep(scaled(0.5))
+        after = [s for s in rec.snapshot() if s.t_ns > took.t_ns]  # the operator still holds: its script runs 8 s
+        assert after and all(s.lease_holder == OPERATOR for s in after)
+        assert any(s.cmd is not None and s.cmd.source_id == OPERATOR for s in after)
+        # a state may still echo the policy's last packet, but none accepted after the takeover
+        late = [s.cmd for s in after if s.cmd is not None and s.cmd.source_id != OPERATOR and s.cmd.t_recv_ns >= took.t_ns]
+        assert not late, late[:3]
+        assert after[-1].counters["rejected"]["not_owner"] > before  # the policy kept sending, refused
+        assert pol.p.poll() is None, "the policy stopped instead of being refused"
+        assert op.wait(timeout=40) == 0, op.output()
+        pol.stop()
     finally:
         video.stop()
         rec.close()

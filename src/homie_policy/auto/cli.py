@@ -7,6 +7,8 @@ import argparse
 import json
 import logging
 import sys
+
+import numpy as np
 from pathlib import Path
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
@@ -24,10 +26,13 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--chunk", type=int, default=TrainConfig.chunk, help="actions predicted per inference")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, help="torch CPU threads (default torch's; 1 on a shared 2-core machine)")
+    p.add_argument("--include-failed", action="store_true",
+                   help="train on episodes a task scene judged failed too (default: left out)")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     try:
-        cfg = TrainConfig(steps=a.steps, batch=a.batch, chunk=a.chunk, seed=a.seed, threads=a.threads)
+        cfg = TrainConfig(steps=a.steps, batch=a.batch, chunk=a.chunk, seed=a.seed, threads=a.threads,
+                          include_failed=a.include_failed)
         summary = train(a.dataset, a.out, cfg, progress=not a.no_progress)
     except (OSError, ValueError, KeyError) as exc:
         print(f"homie-train-auto: error: {exc}", file=sys.stderr)
@@ -38,6 +43,8 @@ def train_main(argv: list[str] | None = None) -> int:
 
 SUBCOMMANDS = {
     "collect": Subcommand("record N expert demonstrations of a task scene, unattended", "homie_policy.collect:main"),
+    "eval": Subcommand("run π_auto alone on N unseen layouts of a task scene: success rate, failures",
+                       "homie_policy.evaluate:main"),
 }
 
 
@@ -53,6 +60,10 @@ def policy_run(argv: list[str]) -> int:
     p.add_argument("--rate", type=float, default=50.0, help="packets per second (default 50)")
     p.add_argument("--duration", type=float, help="stop after this many seconds")
     p.add_argument("--lease-wait", type=float, default=10.0)
+    p.add_argument("--reset-scene", type=int, metavar="SEED",
+                   help="a simulated task scene: once holding the lease, start a new episode laid out for SEED "
+                        "(-1: the next seed)")
+    p.add_argument("--source-id", type=int, help="this source's id, 0..65535 (default: a random one)")
     p.add_argument("--json", type=Path, metavar="FILE")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
     a = p.parse_args(argv)
@@ -65,8 +76,9 @@ def policy_run(argv: list[str]) -> int:
 
     try:
         profile = load_profile(a.profile)
+        ids = {} if a.source_id is None else {"source_id": a.source_id}
         cfg = DriveConfig(robot=a.robot, profile=a.profile, rate_hz=a.rate, name="pi_auto", auto=True,
-                            lease_wait_s=a.lease_wait)
+                          lease_wait_s=a.lease_wait, **ids)
         shutdown = ShutdownSignal().install()
         session = open_session(ZenohOptions.from_args(a, default_connect=DEFAULT_ENDPOINT))
     except (SessionError, ValueError) as exc:
@@ -77,6 +89,10 @@ def policy_run(argv: list[str]) -> int:
         device = PolicyInput(a.checkpoint, session, a.robot, profile)
         cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown)
         cockpit.take_control()
+        if a.reset_scene is not None:
+            reply = cockpit.reset_scene(None if a.reset_scene < 0 else a.reset_scene)
+            if reply is None or not reply.ok:
+                raise ValueError(f"scene reset refused: {'no answer' if reply is None else reply.reason}")
         stats = cockpit.run()
     except (LeaseError, ValueError, OSError) as exc:
         print(f"homie-policy: error: {exc}", file=sys.stderr)
@@ -88,7 +104,10 @@ def policy_run(argv: list[str]) -> int:
             cockpit.close()
         session.close()
     if a.json:
+        ms = device.infer_ms or [float("nan")]
         a.json.write_text(json.dumps({**stats.to_dict(), "inferences": device.inferences,
+                                      "inference_ms": {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99))},
+                                      "inference_overruns": device.overruns,
                                             "command_path": cockpit.stages.summary()}, indent=2))
     return 0
 

@@ -2,7 +2,9 @@
 
 Images are decoded from the episode videos and shrunk to the model's input size once, so
 training never touches a codec; each frame's target is the chunk of the next `chunk`
-actions of its episode, padded with the last one and masked.
+actions of its episode, padded with the last one and masked. Episodes a task scene judged
+failed (`homie/success` 0 in the episode table) are left out unless asked for: a policy
+should not learn how the expert dropped the can.
 """
 
 from __future__ import annotations
@@ -53,7 +55,17 @@ def _frames(path: Path, n: int, size: tuple[int, int]) -> np.ndarray:
     return np.stack(out)
 
 
-def load_demos(root: Path, size: tuple[int, int] = (96, 72)) -> DemoArrays:
+def episode_verdicts(root: Path) -> dict[int, int]:
+    """episode index -> 1 (success), 0 (failed) or -1 (no task judged it), from meta/episodes."""
+    out: dict[int, int] = {}
+    for f in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        t = pq.read_table(f).to_pydict()
+        for idx, ok in zip(t["episode_index"], t.get("homie/success", [-1] * len(t["episode_index"]))):
+            out[int(idx)] = int(ok)
+    return out
+
+
+def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: bool = False) -> DemoArrays:
     """`size` is (width, height) of the model's input."""
     root = Path(root)
     info = json.loads((root / "meta/info.json").read_text())
@@ -62,8 +74,11 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72)) -> DemoArrays:
     if len(cams) != 1:
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
+    verdicts = episode_verdicts(root)
     images, state, action, episode = [], [], [], []
     for ep in range(info["total_episodes"]):
+        if verdicts.get(ep, -1) == 0 and not include_failed:
+            continue
         loc = {"chunk_index": ep // info["chunks_size"], "file_index": ep % info["chunks_size"]}
         table = pq.read_table(root / info["data_path"].format(**loc)).to_pydict()
         n = len(table["index"])
@@ -72,6 +87,7 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72)) -> DemoArrays:
         episode.append(np.full(n, ep))
         images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
     if not state:
-        raise ValueError(f"{root}: no episodes recorded yet")
+        failed = sum(v == 0 for v in verdicts.values())
+        raise ValueError(f"{root}: no episodes to train on" + (f" ({failed} failed ones left out)" if failed else ""))
     return DemoArrays(np.concatenate(images), np.concatenate(state), np.concatenate(action), np.concatenate(episode),
                       feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key)

@@ -22,6 +22,7 @@ import zenoh
 from homie_drive.frame import TeleopFrame
 from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
+from homie_common.rate import RateLoop
 from homie_policy.auto.train import load_policy
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestStates
@@ -55,6 +56,7 @@ class PolicyInput:
         self._thread = threading.Thread(target=self._run, name="pi_auto", daemon=True)
         self.inferences = 0
         self.infer_ms: list[float] = []
+        self.loop: RateLoop | None = None  # the inference loop, on an absolute 10 Hz schedule (its overruns)
 
     def start(self) -> None:
         self._thread.start()
@@ -70,8 +72,8 @@ class PolicyInput:
         return rgb, q[self.frames.upper]
 
     def _run(self) -> None:
-        period = 1.0 / self.fps
-        while not self._stop.wait(period):
+        loop = self.loop = RateLoop(self.fps, self._stop)
+        while loop.wait():
             obs = self._observe()
             if obs is None:
                 with self._lock:
@@ -109,4 +111,9 @@ class PolicyInput:
         self.video.close()
         self.states.close()
         if self.infer_ms:
-            log.info("π_auto: %d inferences, p50 %.1f ms", self.inferences, float(np.median(self.infer_ms)))
+            log.info("π_auto: %d inferences, p50 %.1f ms, p99 %.1f ms, %d loop overruns", self.inferences,
+                     float(np.median(self.infer_ms)), float(np.percentile(self.infer_ms, 99)), self.overruns)
+
+    @property
+    def overruns(self) -> int:
+        return 0 if self.loop is None else self.loop.stats.overruns

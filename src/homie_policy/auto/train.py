@@ -1,8 +1,11 @@
 """Behaviour cloning of the chunk policy on recorded demonstrations, on CPU or GPU.
 
 L1 between predicted and demonstrated chunks in normalized units, masked past the end of
-each episode; AdamW. Writes the checkpoint (weights, config, normalization and feature
-names in one file), a CSV of the loss and its plot; a progress bar shows steps per second.
+each episode; AdamW. Each training image is shifted by a few pixels at random (the camera
+of another episode never sits exactly where the demonstrations' did: the robot sways).
+Writes the checkpoint (weights, config, normalization and feature names in one file)
+every `save_every` steps and at the end, so a long run can be evaluated while it goes on,
+with a CSV of the loss and its plot; a progress bar shows steps per second.
 """
 
 from __future__ import annotations
@@ -35,10 +38,24 @@ class TrainConfig:
     device: str = "cuda" if torch.cuda.is_available() else "cpu"
     threads: int | None = None  # CPU threads for torch; 1 on a busy 2-core machine (2 ran 10x slower here)
     image_size: tuple[int, int] = (96, 72)  # width, height fed to the model
+    include_failed: bool = False  # train on episodes a task scene judged failed too
+    shift_px: int = 4  # random image shift, up to this many pixels each way (0: none)
+    save_every: int = 1000  # steps between checkpoints
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x.mean(0), np.maximum(x.std(0), STD_FLOOR)
+
+
+def shifted(images: torch.Tensor, px: int, gen: torch.Generator) -> torch.Tensor:
+    """Each image [B, H, W, C] moved by up to `px` pixels each way, edges repeated."""
+    if px <= 0:
+        return images
+    b, h, w, _ = images.shape
+    padded = torch.nn.functional.pad(images.permute(0, 3, 1, 2).float(), (px, px, px, px), mode="replicate")
+    dy, dx = torch.randint(0, 2 * px + 1, (2, b), generator=gen).tolist()
+    out = torch.stack([padded[i, :, dy[i]:dy[i] + h, dx[i]:dx[i] + w] for i in range(b)])
+    return out.permute(0, 2, 3, 1).to(images.dtype)
 
 
 def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: bool = True) -> dict:
@@ -46,7 +63,7 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    demos: DemoArrays = load_demos(dataset, cfg.image_size)
+    demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed)
     targets, mask = demos.chunks(cfg.chunk)
     pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
                         width=demos.images.shape[2], height=demos.images.shape[1])
@@ -64,11 +81,15 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     bar = Progress(TextColumn("π_auto"), BarColumn(), TextColumn("{task.completed}/{task.total} steps"),
                    TextColumn("loss {task.fields[loss]:.4f}"), TextColumn("{task.fields[rate]:.0f} steps/s"),
                    TimeRemainingColumn(), disable=not progress)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    meta = {"config": pcfg.to_dict(), "state_names": demos.state_names, "action_names": demos.action_names,
+            "fps": demos.fps, "camera_key": demos.camera_key, "train": asdict(cfg), "frames": int(len(state)),
+            "episodes": int(len(np.unique(demos.episode)))}
     with bar:
         task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
         for step in range(1, cfg.steps + 1):
             idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
-            pred = model.forward_normalized(images[idx], state[idx])
+            pred = model.forward_normalized(shifted(images[idx], cfg.shift_px, gen), state[idx])
             loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -76,19 +97,25 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
             if step % 10 == 0 or step == cfg.steps:
                 rows.append((step, loss.item(), time.monotonic() - t0))
                 bar.update(task, completed=step, loss=loss.item(), rate=step / max(1e-9, time.monotonic() - t0))
-    torch.save({"config": pcfg.to_dict(), "state_dict": model.state_dict(), "state_names": demos.state_names,
-                "action_names": demos.action_names, "fps": demos.fps, "camera_key": demos.camera_key,
-                "train": asdict(cfg), "frames": int(len(state)), "episodes": int(demos.episode.max() + 1)},
-               out / CHECKPOINT)
-    with open(out / "loss.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["step", "loss", "seconds"])
-        w.writerows(rows)
+            if step % cfg.save_every == 0 or step == cfg.steps:
+                _save(out, model, {**meta, "step": step}, rows)
     summary = {"final_loss": rows[-1][1], "first_loss": rows[0][1], "steps": cfg.steps, "frames": int(len(state)),
+               "episodes": int(len(np.unique(demos.episode))),
                "seconds": rows[-1][2], "device": dev}
     (out / "train.json").write_text(json.dumps(summary, indent=2))
     _plot(rows, out / "loss.png")
     return summary
+
+
+def _save(out: Path, model: ChunkPolicy, meta: dict, rows: list) -> None:
+    """The checkpoint and the loss so far; the checkpoint is replaced whole (a reader never sees half)."""
+    tmp = out / (CHECKPOINT + ".tmp")
+    torch.save({**meta, "state_dict": model.state_dict()}, tmp)
+    tmp.replace(out / CHECKPOINT)
+    with open(out / "loss.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["step", "loss", "seconds"])
+        w.writerows(rows)
 
 
 def _plot(rows, path: Path) -> None:

@@ -1,0 +1,66 @@
+"""π_auto's task loop end to end, small: three expert demonstrations collected unattended
+(`homie-policy collect`), a short training run, one evaluation episode (`homie-policy
+eval`) on a layout the demonstrations never had. Every process is the real one; the
+figures that matter (success rates) come from the full-size runs in docs/pi-auto.md."""
+
+from __future__ import annotations
+
+import json
+
+import av
+import pyarrow.parquet as pq
+import pytest
+
+from tests.conftest import free_port
+from tests.e2e.procs import Proc, console_script
+
+pytestmark = pytest.mark.e2e
+
+
+def episode_rows(dataset):
+    rows = {}
+    for f in sorted((dataset / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        t = pq.read_table(f).to_pydict()
+        for i, ok, seed in zip(t["episode_index"], t["homie/success"], t["homie/seed"]):
+            rows[i] = (ok, seed)
+    return rows
+
+
+def test_collect_train_and_evaluate_a_task_scene(tmp_path):
+    data, ckpt = tmp_path / "demos", tmp_path / "pi_auto"
+    collect = Proc([console_script("homie-policy"), "collect", "--task", "pick-place", "--episodes", "3",
+                    "--seed", "1000", "--out", str(data), "--port", str(free_port()),
+                    "--json", str(tmp_path / "collect.json")], tmp_path / "collect.log")
+    assert collect.wait(timeout=420) == 0, collect.output()
+    got = json.loads((tmp_path / "collect.json").read_text())
+    assert got["episodes"] == 3 and got["saved_episodes"] == 3, got
+    # the recorder stored the simulator's verdict and layout with each episode
+    rows = episode_rows(data)
+    assert sorted(seed for _, seed in rows.values()) == [1000, 1001, 1002]
+    by_seed = {e["seed"]: e["success"] for e in got["episodes_detail"]}
+    assert {seed: bool(ok) for ok, seed in rows.values()} == by_seed
+    successes = sum(by_seed.values())
+
+    trained = Proc([console_script("homie-train-auto"), "--dataset", str(data), "--out", str(ckpt), "--steps", "40",
+                    "--batch", "8", "--threads", "1", "--no-progress"], tmp_path / "train.log")
+    rc = trained.wait(timeout=300)
+    if successes == 0:  # failed demonstrations are left out of training by default
+        assert rc == 2 and "3 failed ones left out" in trained.output()
+        pytest.fail(f"the expert failed all three demonstrations: {got['episodes_detail']}")
+    assert rc == 0, trained.output()
+    assert json.loads((ckpt / "train.json").read_text())["episodes"] == successes
+
+    summary_path, plot = tmp_path / "eval.json", tmp_path / "eval.png"
+    ev = Proc([console_script("homie-policy"), "eval", "--checkpoint", str(ckpt), "--scene", "pick-place",
+               "--episodes", "1", "--seed", "5000", "--limit-s", "15", "--port", str(free_port()),
+               "--out", str(tmp_path / "eval"), "--json", str(summary_path), "--plot", str(plot)], tmp_path / "eval.log")
+    assert ev.wait(timeout=300) == 0, ev.output()
+    s = json.loads(summary_path.read_text())
+    assert s["episodes"] == 1 and s["successes"] in (0, 1)
+    episode = s["episodes_detail"][0]
+    assert episode["seed"] == 5000 and episode["reason"]
+    assert "exited" not in episode["reason"] and "never reset" not in episode["reason"], episode
+    if not episode["success"]:  # a 40-step policy mostly fails: its head-camera video is kept
+        with av.open(episode["video"]) as v:
+            assert sum(1 for _ in v.decode(video=0)) > 50  # about 15 s at the camera's 15 fps
+    assert plot.stat().st_size > 10_000

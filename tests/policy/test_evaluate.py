@@ -1,0 +1,27 @@
+"""The evaluation's arithmetic: the success interval and the summary of episodes."""
+
+from __future__ import annotations
+
+import pytest
+
+from homie_policy.evaluate import summarize, wilson
+
+
+def test_wilson_interval_matches_the_textbook_values():
+    lo, hi = wilson(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    lo, hi = wilson(40, 50)
+    assert lo == pytest.approx(0.6696, abs=1e-3) and hi == pytest.approx(0.8876, abs=1e-3)
+    assert wilson(0, 5)[0] == 0.0 and wilson(5, 5)[1] == 1.0
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_summary_counts_failures_by_reason_and_times_only_successes():
+    eps = [{"seed": 1, "success": True, "reason": "done", "time_to_success_s": 10.0, "limit_s": 40},
+           {"seed": 2, "success": False, "reason": "can not in the tray", "time_to_success_s": None, "limit_s": 40},
+           {"seed": 3, "success": True, "reason": "done", "time_to_success_s": 14.0, "limit_s": 40},
+           {"seed": 4, "success": False, "reason": "can not in the tray", "time_to_success_s": None, "limit_s": 40}]
+    s = summarize("pick-place", "ckpt", eps)
+    assert (s["episodes"], s["successes"], s["success_rate"]) == (4, 2, 0.5)
+    assert s["failures"] == {"can not in the tray": 2}
+    assert s["time_to_success_s"]["median"] == 12.0
