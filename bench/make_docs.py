@@ -198,6 +198,15 @@ def auto(d: dict) -> list[str]:
                     "best (ms)"], rows)]
 
 
+def policy_loop(d: dict) -> list[str]:
+    ms = d["inference_ms"]
+    return [f"`homie-policy` with `{d['checkpoint']}` for {num(d['seconds'], 0)} s beside `homie-robot --sim --scene "
+            "pick-place` and `homie-video --source sim` on the same machine, one torch thread "
+            "([pi-auto.md](pi-auto.md)).", "",
+            *table(["inferences", "p50 (ms)", "p99 (ms)", "overruns of the 10 Hz schedule"],
+                   [[num(d["inferences"], 0), num(ms["p50"]), num(ms["p99"]), num(d["overruns"], 0)]])]
+
+
 def eval_loco(d: dict) -> list[str]:
     s, c = d["summary"], d["config"]
     ms = lambda k, digits=3: f"{num(s[k]['mean'], digits)} ± {num(s[k]['std'], digits)}"
@@ -275,6 +284,8 @@ SECTIONS = [
     ("train_loco.json", "Training throughput", "python bench/bench_train_loco.py --json bench/results/train_loco.json",
      train_loco),
     ("auto.json", "π_auto training and inference", "python bench/bench_auto.py --json bench/results/auto.json", auto),
+    ("policy_loop.json", "π_auto's 10 Hz loop, deployed", "python bench/bench_policy_loop.py --json "
+     "bench/results/policy_loop.json", policy_loop),
 ]
 
 

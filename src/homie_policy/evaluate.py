@@ -82,7 +82,8 @@ def summarize(task: str, checkpoint: Path, episodes: list[dict]) -> dict:
     reasons: dict[str, int] = {}
     for e in episodes:
         if not e["success"]:
-            reasons[e["reason"]] = reasons.get(e["reason"], 0) + 1
+            kind = e["reason"].split(" (")[0]  # "can not in the tray (0.19 m from its centre)": by kind, not distance
+            reasons[kind] = reasons.get(kind, 0) + 1
     return {"task": task, "checkpoint": str(checkpoint), "episodes": n, "successes": ok,
             "success_rate": ok / n if n else 0.0, "ci95": [round(lo, 4), round(hi, 4)],
             "time_to_success_s": {"median": float(np.median(times)) if times else None,
@@ -206,9 +207,10 @@ def main(argv: list[str] | None = None) -> int:
             tape.close()
     summary = summarize(args.scene, args.checkpoint, episodes)
     lo, hi = summary["ci95"]
+    median = summary["time_to_success_s"]["median"]
     print(f"homie-policy eval: {args.scene}, {summary['successes']}/{summary['episodes']} succeeded "
-          f"({100 * summary['success_rate']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %); "
-          f"median time to success {summary['time_to_success_s']['median']} s")
+          f"({100 * summary['success_rate']:.1f} %, 95 % CI {100 * lo:.1f}-{100 * hi:.1f} %)"
+          + ("" if median is None else f"; median time to success {median:.1f} s"))
     if args.json:
         args.json.write_text(json.dumps(summary, indent=2))
     if args.plot:

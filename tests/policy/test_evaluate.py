@@ -18,9 +18,11 @@ def test_wilson_interval_matches_the_textbook_values():
 
 def test_summary_counts_failures_by_reason_and_times_only_successes():
     eps = [{"seed": 1, "success": True, "reason": "done", "time_to_success_s": 10.0, "limit_s": 40},
-           {"seed": 2, "success": False, "reason": "can not in the tray", "time_to_success_s": None, "limit_s": 40},
+           {"seed": 2, "success": False, "reason": "can not in the tray (0.1 m from its centre)", "time_to_success_s": None,
+            "limit_s": 40},
            {"seed": 3, "success": True, "reason": "done", "time_to_success_s": 14.0, "limit_s": 40},
-           {"seed": 4, "success": False, "reason": "can not in the tray", "time_to_success_s": None, "limit_s": 40}]
+           {"seed": 4, "success": False, "reason": "can not in the tray (0.2 m from its centre)", "time_to_success_s": None,
+            "limit_s": 40}]
     s = summarize("pick-place", "ckpt", eps)
     assert (s["episodes"], s["successes"], s["success_rate"]) == (4, 2, 0.5)
     assert s["failures"] == {"can not in the tray": 2}
