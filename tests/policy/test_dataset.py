@@ -69,13 +69,15 @@ def test_video_has_one_frame_per_row_in_the_codec_asked_for(tmp_path, codec):
 def test_the_av1_encoder_leaves_no_thread_real_time(tmp_path):
     """SVT-AV1 under root makes its threads SCHED_FIFO; the writer puts them back."""
     frames = [np.full((48, 64, 3), i * 20, np.uint8) for i in range(12)]
+    before = videofile._realtime_threads()  # none, unless an earlier test left one
 
     def watched():
         for i, f in enumerate(frames):
-            if i == 6:  # mid-episode, with the encoder's threads running
-                watched.during = videofile._realtime_threads()
+            if i in (1, 6, 11):  # mid-episode, with the encoder's threads running
+                watched.during |= videofile._realtime_threads() - before
             yield f
 
+    watched.during = set()
     assert videofile.encode(watched(), tmp_path / "a.mp4", fps=10, name="av1") == 12
     assert watched.during == set()
     assert os.sched_getscheduler(0) == os.SCHED_OTHER

@@ -6,8 +6,8 @@ carry libx264 and SVT-AV1, both of which LeRobot decodes. One keyframe a second 
 random access (a training sampler seeking to frame i) within `fps` decoded frames.
 
 SVT-AV1, started by root, makes its own threads and the caller's SCHED_FIFO: a recorder
-encoding an episode would then preempt the robot's control loop on the same machine. The
-encoder's threads are put back to the normal policy as soon as it has started.
+encoding an episode would then preempt the robot's control loop on the same machine. Every
+thread that turned real-time is put back to the normal policy after each frame.
 """
 
 from __future__ import annotations
@@ -79,12 +79,12 @@ def encode(frames: Iterable[np.ndarray], path: Path, fps: int, name: str = "h264
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(bgr), format="bgr24")
             for packet in stream.encode(frame):
                 container.mux(packet)
-            if n == 0:  # the encoder has started its threads
-                _demote_new_realtime_threads(realtime_before)
+            _demote_new_realtime_threads(realtime_before)  # the encoder starts threads as it goes
             n += 1
         if stream is not None:
             for packet in stream.encode(None):
                 container.mux(packet)
+            _demote_new_realtime_threads(realtime_before)
     return n
 
 
