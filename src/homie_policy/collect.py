@@ -59,17 +59,19 @@ def main(argv: list[str] | None = None) -> int:
                                 "--size", args.size, "--connect", stack.endpoint]})
         before = saved_episodes(args.out)
         for i in range(args.episodes):
-            seed, t0 = args.seed + i, time.monotonic()
+            seed, t0, count = args.seed + i, time.monotonic(), saved_episodes(args.out)
             cockpit = stack.spawn(f"cockpit-{seed}", [
                 exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert", args.task,
                 "--reset-scene", str(seed), "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
             rc = stack.finish(cockpit, 180)
             verdict = stack.verdicts.of(seed)
             ok = bool(verdict is not None and verdict.success)
-            # the recorder closes the episode once driving has stopped for a while, then writes it
+            # the recorder closes the episode once driving has stopped for a while, then writes
+            # it (a missing camera frame can cut it in two: then both parts are written)
             wait_until = time.monotonic() + 30
-            while saved_episodes(args.out) < before + len(results) + 1 and time.monotonic() < wait_until:
+            while saved_episodes(args.out) <= count and time.monotonic() < wait_until:
                 time.sleep(0.2)
+            time.sleep(1.0)
             results.append({"seed": seed, "success": ok, "cockpit_rc": rc, "detail": verdict.detail if verdict else None,
                             "wall_s": round(time.monotonic() - t0, 1)})
             done = sum(r["success"] for r in results)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from homie_policy.recorder.episodes import SegmentConfig, Segmenter
+from homie_policy.recorder.episodes import SegmentConfig, Segmenter, TaskEpisodes
 
 
 def frame(v):
@@ -57,3 +57,29 @@ def test_long_sessions_split_at_max_frames_and_flush_keeps_the_last_part():
     assert [e.length for e in done] == [4, 4]
     last = seg.flush()
     assert last is not None and last.vectors["action"][:, 0].tolist() == [8, 9]
+
+
+def play(ticks):
+    """(time, driving, task episode, frame complete) ticks -> [(frames, task episode)] of the closed episodes."""
+    seg, owners, closed = Segmenter(SegmentConfig(end_after_s=0.3, min_frames=2), "t", period_s=0.1), TaskEpisodes(), []
+    for t, driving, task, complete in ticks:
+        owner = owners.before_tick(complete, task)
+        ep = seg.tick(t, driving, frame(t) if complete else None)
+        if ep is not None:
+            closed.append((ep.length, owner))
+    return closed
+
+
+def test_an_episode_keeps_the_verdict_of_the_task_episode_its_frames_saw():
+    ticks = [(0.1 * i, True, 7, True) for i in range(5)]  # task episode 7 driven
+    ticks += [(0.5, False, 7, False), (0.6, False, 8, False)]  # let go; the next demonstration resets to 8 at once
+    ticks += [(0.8 + 0.1 * i, False, 8, False) for i in range(3)]  # the recorder closes episode 7's recording late
+    ticks += [(1.2 + 0.1 * i, True, 8, True) for i in range(4)] + [(1.6 + 0.1 * i, False, 8, False) for i in range(5)]
+    assert play(ticks) == [(5, 7), (4, 8)]
+
+
+def test_a_cut_at_a_missing_frame_gives_both_parts_their_task_episode():
+    ticks = [(0.1 * i, True, 3, True) for i in range(4)] + [(0.4, True, 3, False), (0.5, True, 3, False)]
+    ticks += [(0.6 + 0.1 * i, True, 3, True) for i in range(3)] + [(0.9 + 0.1 * i, False, 4, False) for i in range(5)]
+    assert play(ticks) == [(4, 3), (3, 3)]
+

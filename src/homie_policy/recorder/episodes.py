@@ -96,3 +96,24 @@ class Segmenter:
             self.dropped_short += buf is not None
             return None
         return buf.finish()
+
+
+class TaskEpisodes:
+    """Which task-scene episode a recorded episode belongs to: the one its last frame saw.
+
+    A verdict read when the episode is saved can already be the next one's (the scene was
+    reset for the next demonstration meanwhile); the scene's episode counter at each
+    complete frame is what ties a recording to its verdict.
+    """
+
+    def __init__(self) -> None:
+        self.current: int | None = None  # the task episode the newest complete frame saw
+
+    def before_tick(self, frame_complete: bool, task_episode: int | None) -> int | None:
+        """Call once a tick, before the segmenter: the task episode of an episode that closes in this tick."""
+        previous = self.current
+        if frame_complete:
+            self.current = task_episode
+            return previous  # an episode that closes as a frame arrives ended at the frame before
+        return self.current
+

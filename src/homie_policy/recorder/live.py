@@ -74,24 +74,40 @@ class LatestCommands:
 
 
 class LatestTask:
-    """The task episode a simulated task scene reports with its sim state (None elsewhere)."""
+    """The task episode a simulated task scene reports with its sim state (None elsewhere),
+    and the newest report of every episode seen, by the scene's episode counter: a recorded
+    episode takes the verdict of the task episode its frames saw, however late it is saved
+    (a verdict read at saving time can already be the next episode's, just reset)."""
 
-    def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
+    def __init__(self, session: zenoh.Session | None, keys: RobotKeys) -> None:
         self._lock = threading.Lock()
         self._latest: SimTask | None = None
-        self._sub = session.declare_subscriber(keys.sim_state, self._on)
+        self._by_episode: dict[int, SimTask] = {}
+        self._sub = session.declare_subscriber(keys.sim_state, self._on) if session is not None else None
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
             task = unpack_sim_task(sample.payload.to_bytes())
         except ValueError:
             return
+        self.update(task)
+
+    def update(self, task: SimTask | None) -> None:
         with self._lock:
             self._latest = task
+            if task is not None:
+                self._by_episode[task.episode] = task
+                while len(self._by_episode) > 64:  # only the last few episodes can still be saved
+                    del self._by_episode[min(self._by_episode)]
 
     def latest(self) -> SimTask | None:
         with self._lock:
             return self._latest
 
+    def of_episode(self, episode: int | None) -> SimTask | None:
+        with self._lock:
+            return None if episode is None else self._by_episode.get(episode)
+
     def close(self) -> None:
-        self._sub.undeclare()
+        if self._sub is not None:
+            self._sub.undeclare()

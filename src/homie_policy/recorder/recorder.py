@@ -14,7 +14,7 @@ from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
 from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
-from homie_policy.recorder.episodes import SegmentConfig, Segmenter
+from homie_policy.recorder.episodes import SegmentConfig, Segmenter, TaskEpisodes
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestCommands, LatestStates, LatestTask
 from homie_common.video import VideoReceiver
@@ -65,6 +65,7 @@ class Recorder:
         self.states = LatestStates(session, keys)
         self.commands = LatestCommands(session, keys)
         self.task = LatestTask(session, keys)
+        self.task_episodes = TaskEpisodes()
         self.video = VideoReceiver(session, cfg.robot, cfg.camera)
         self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
@@ -101,19 +102,22 @@ class Recorder:
             driving, frame = self._snapshot(now)
             self.stats.ticks += 1
             self.stats.frames += frame is not None
+            task = self.task.latest()
+            owner = self.task_episodes.before_tick(frame is not None, None if task is None else task.episode)
             episode = self.segmenter.tick(now, driving, frame)
             self.stats.cut_at_gaps = self.segmenter.cut_at_gaps
-            if episode is not None and self._save(episode):
+            if episode is not None and self._save(episode, owner):
                 break
         last = self.segmenter.flush()
         if last is not None:
-            self._save(last)
+            self._save(last, self.task_episodes.current)
         return self.stats
 
-    def _save(self, episode) -> bool:
-        """Write it; True once the asked number of episodes is saved."""
+    def _save(self, episode, task_episode: int | None) -> bool:
+        """Write it, with the verdict of the task episode its last frame saw; True once the
+        asked number of episodes is saved."""
         t0 = time.monotonic()
-        task = self.task.latest()  # a task scene's verdict stays latched until its next reset
+        task = self.task.of_episode(task_episode)  # a scene's verdict stays latched until its next reset
         if task is not None:
             episode.success, episode.seed = task.success, task.seed
             self.stats.successes += task.success
