@@ -3,9 +3,12 @@ and status do the rest, so a policy drives exactly as an operator does and an op
 can always take the robot back.
 
 An inference thread runs at the dataset's rate (10 Hz): the newest state and camera frame
-in, a chunk of actions out. The sender asks for a frame at its own rate and gets the
-chunk's step for the time elapsed since that chunk, so packets keep flowing between
-inferences. No fresh state or image: no groups valid, and the robot holds.
+in, a chunk of actions out (the next second). The sender asks for a frame at its own rate
+and gets, for that instant, the average of what every chunk still covering it predicted,
+each read between its two nearest steps, the older chunks weighted more (ACT's temporal
+ensembling, weights exp(-k i) for the i-th newest): a chunk alone jumps where the next one
+starts, and a jump in the height command makes π_loco step. No fresh state or image: no
+groups valid, and the robot holds.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 
 import cv2
 import numpy as np
@@ -30,6 +34,24 @@ from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.policy")
 FRESH_S = 0.5
+ENSEMBLE_K = 0.1  # per chunk of age: how much more an older chunk's say weighs
+
+
+def ensemble(chunks: list[tuple[float, np.ndarray]], now: float, fps: float, k: float) -> np.ndarray:
+    """The action for `now` from chunks [(t0, [chunk, A])], oldest first: each read linearly
+    between its steps, the ones covering `now` averaged with weights exp(k * age rank)."""
+    values, weights = [], []
+    for rank, (t0, actions) in enumerate(reversed(chunks)):  # rank 0: the newest
+        x = (now - t0) * fps
+        if x > len(actions) - 1 and rank > 0:
+            continue  # this chunk no longer covers `now`
+        x = min(max(x, 0.0), len(actions) - 1)
+        i = min(int(x), len(actions) - 2) if len(actions) > 1 else 0
+        f = x - i if len(actions) > 1 else 0.0
+        values.append(actions[i] * (1 - f) + actions[min(i + 1, len(actions) - 1)] * f)
+        weights.append(np.exp(k * rank))
+    w = np.asarray(weights) / np.sum(weights)
+    return np.tensordot(w, np.asarray(values), axes=1)
 
 
 class PolicyInput:
@@ -50,7 +72,7 @@ class PolicyInput:
         self.profile = profile
         self.states = LatestStates(session, RobotKeys(robot))
         self.video = VideoReceiver(session, robot, camera)
-        self._chunk: tuple[float, np.ndarray] | None = None
+        self._chunks: deque[tuple[float, np.ndarray]] = deque(maxlen=max(1, self.model.cfg.chunk))
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="pi_auto", daemon=True)
@@ -77,29 +99,29 @@ class PolicyInput:
             obs = self._observe()
             if obs is None:
                 with self._lock:
-                    self._chunk = None
+                    self._chunks.clear()
                 continue
             t0 = time.monotonic()
             rgb, state = obs
             chunk = self.model.act(torch.from_numpy(rgb[None]).to(self.device),
                                    torch.from_numpy(state[None]).to(self.device))[0].cpu().numpy()
             with self._lock:
-                self._chunk = (t0, chunk)
+                self._chunks.append((t0, chunk))
             self.inferences += 1
             self.infer_ms.append((time.monotonic() - t0) * 1e3)
 
     def read(self, t: float) -> TeleopFrame:
         with self._lock:
-            chunk = self._chunk
-        if chunk is None or time.monotonic() - chunk[0] > FRESH_S:
+            chunks = list(self._chunks)
+        now = time.monotonic()
+        if not chunks or now - chunks[-1][0] > FRESH_S:
             return TeleopFrame()  # nothing valid: the robot holds
-        t0, actions = chunk
-        a = actions[min(len(actions) - 1, int((time.monotonic() - t0) * self.fps))]
+        a = ensemble(chunks, now, self.fps, ENSEMBLE_K)
         n_arm, n_hand = len(self.profile.arm_idx), len(self.profile.hand_idx)
         return TeleopFrame(
             arms=a[:n_arm].astype(float), hands=a[n_arm:n_arm + n_hand].astype(float),
             waist_yaw=float(a[n_arm + n_hand]), loco=a[n_arm + n_hand + 1:].astype(float),
-            t_sample_ns=time.time_ns() - int((time.monotonic() - t0) * 1e9),
+            t_sample_ns=time.time_ns() - int((now - chunks[-1][0]) * 1e9),
         )
 
     def close(self) -> None:
