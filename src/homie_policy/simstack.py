@@ -7,10 +7,13 @@ Zenoh endpoint: `homie-robot --sim --scene TASK`, the head camera through `homie
 cockpit, or the policy). `SimStack` starts them with their logs in one folder, watches the
 task verdict the simulator publishes with its sim state, and on the way out interrupts
 every process (the recorder writes the episode it holds) and kills what does not stop.
+A SIGTERM to the collector or evaluator takes the same way out, and on Linux its
+processes get a SIGTERM of their own if it dies without one (a `kill -9`).
 """
 
 from __future__ import annotations
 
+import ctypes
 import signal
 import subprocess
 import sys
@@ -24,6 +27,18 @@ from homie_common.state import SimTask, unpack_sim_task
 
 BIN = Path(sys.executable).parent
 ROBOT = "g1a"
+
+
+def _die_with_parent() -> None:
+    """In the child, before it runs: a SIGTERM once the process that started it ends (Linux prctl)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # not Linux: the stack's close() is then the only way out
+
+
+def _terminate(signum, frame) -> None:
+    raise SystemExit(128 + signum)
 
 
 def exe(name: str) -> str:
@@ -75,11 +90,13 @@ class SimStack:
         self.procs: list[subprocess.Popen] = []
         self.session = None
         self.verdicts: Verdicts | None = None
+        self._previous_term = None  # the SIGTERM handler to restore on the way out
         logs.mkdir(parents=True, exist_ok=True)
 
     def spawn(self, name: str, cmd: list[str]) -> subprocess.Popen:
         with open(self.logs / f"{name}.log", "ab") as log:
-            p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            p = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                 preexec_fn=_die_with_parent)
         self.procs.append(p)
         return p
 
@@ -131,7 +148,13 @@ class SimStack:
         self.procs.clear()
 
     def __enter__(self) -> SimStack:
+        if threading.current_thread() is threading.main_thread():
+            self._previous_term = signal.signal(signal.SIGTERM, _terminate)
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        try:
+            self.close()
+        finally:
+            if self._previous_term is not None:
+                signal.signal(signal.SIGTERM, self._previous_term)
