@@ -1,6 +1,6 @@
 """π_auto's 10 Hz loop as deployed: inference time per step and the loop's overruns.
 
-    python bench/bench_policy_loop.py [--checkpoint models/pi_auto/pick-place] [--seconds 30]
+    python bench/bench_policy_loop.py [--checkpoint artifacts/pi_auto/pick-place] [--seconds 30]
         [--json bench/results/policy_loop.json]
 
 Runs the real stack on this machine (`homie-robot --sim --scene pick-place`, the head
@@ -36,7 +36,7 @@ def free_port() -> int:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--checkpoint", type=Path, default=ROOT / "models" / "pi_auto" / "pick-place")
+    ap.add_argument("--checkpoint", type=Path, default=ROOT / "artifacts" / "pi_auto" / "pick-place")
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()

@@ -7,9 +7,9 @@ import argparse
 import json
 import logging
 import sys
+from pathlib import Path
 
 import numpy as np
-from pathlib import Path
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
@@ -108,7 +108,7 @@ def policy_run(argv: list[str]) -> int:
         a.json.write_text(json.dumps({**stats.to_dict(), "inferences": device.inferences,
                                       "inference_ms": {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99))},
                                       "inference_overruns": device.overruns,
-                                            "command_path": cockpit.stages.summary()}, indent=2))
+                                      "command_path": cockpit.stages.summary()}, indent=2))
     return 0
 
 

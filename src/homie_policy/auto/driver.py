@@ -6,7 +6,7 @@ An inference thread runs at the dataset's rate (10 Hz): the newest state and cam
 in, a chunk of actions out (the next second). The sender asks for a frame at its own rate
 and gets, for that instant, the average of what every chunk still covering it predicted,
 each read between its two nearest steps, the older chunks weighted more (ACT's temporal
-ensembling, weights exp(-k i) for the i-th newest): a chunk alone jumps where the next one
+ensembling: weight exp(k i) for the i-th newest, k = 0.1): a chunk alone jumps where the next one
 starts, and a jump in the height command makes π_loco step. No fresh state or image: no
 groups valid, and the robot holds.
 """
