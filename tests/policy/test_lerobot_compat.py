@@ -18,7 +18,8 @@ import pytest
 from homie_policy.recorder.dataset import DatasetSpec, Episode, LeRobotWriter
 
 PYTHON = os.environ.get("HOMIE_LEROBOT_PYTHON")
-pytestmark = pytest.mark.skipif(not PYTHON, reason="HOMIE_LEROBOT_PYTHON (a Python 3.12 with lerobot 0.6.1) is not set")
+pytestmark = pytest.mark.skipif(not PYTHON, reason="LeRobot 0.6.1 needs Python 3.12, not this environment's: set "
+                                "HOMIE_LEROBOT_PYTHON to a Python 3.12 with 'lerobot[dataset]==0.6.1' (docs/pi-auto.md)")
 SPEC = DatasetSpec(10, "unitree_g1", {"observation.state": ["a", "b"], "action": ["x", "y", "z"]},
                    {"observation.images.head": (48, 64)})
 

@@ -79,11 +79,11 @@ class LatestTask:
     episode takes the verdict of the task episode its frames saw, however late it is saved
     (a verdict read at saving time can already be the next episode's, just reset)."""
 
-    def __init__(self, session: zenoh.Session | None, keys: RobotKeys) -> None:
+    def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
         self._lock = threading.Lock()
         self._latest: SimTask | None = None
         self._by_episode: dict[int, SimTask] = {}
-        self._sub = session.declare_subscriber(keys.sim_state, self._on) if session is not None else None
+        self._sub = session.declare_subscriber(keys.sim_state, self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
@@ -109,5 +109,4 @@ class LatestTask:
             return None if episode is None else self._by_episode.get(episode)
 
     def close(self) -> None:
-        if self._sub is not None:
-            self._sub.undeclare()
+        self._sub.undeclare()
