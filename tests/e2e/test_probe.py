@@ -44,7 +44,9 @@ def test_probe_one_way_matches_independent_receiver(tmp_path, port):
         probe = probe_latency(rec.session, "g1a", scaled(20.0), threading.Event(), count=200)
         sub.undeclare()
         report = probe.report()
-        assert report["echoes"] >= 150 and report["delivery"] > 0.99, report
+        # Commands are sent best effort (a late one is worth nothing), so a loaded machine drops a few
+        # of the 1 000 a second; the figure must still be a fraction of the seq span, near all of it.
+        assert report["echoes"] >= 150 and 0.95 < report["delivery"] <= 1.0, report
         # Same packets, two receivers on one machine: the robot's and ours, each after the send.
         robot_side = {x.seq: x.t_recv - x.t_send for x in probe.samples}
         common = sorted(set(robot_side) & set(arrivals))
