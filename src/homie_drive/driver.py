@@ -86,6 +86,7 @@ class Driver:
         with self._lock:
             self.builder.epoch, self.holding, self._estop = reply.epoch, True, False
             self.secret = reply.secret or self.secret
+            self.builder.key = self.secret
         log.info("lease acquired on %s: source %d, epoch %d", self.cfg.robot, self.cfg.source_id, reply.epoch)
         return reply
 

@@ -1,6 +1,7 @@
 """Turn teleop frames into command packets: sequence, lease epoch, flags, encoding.
 
-Pure and Zenoh-free; the publisher loop owns timing and the session.
+Pure and Zenoh-free; the publisher loop owns timing and the session. Once the lease's
+secret is known (`key`), every packet is an authenticated v2 one tagged with it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ class PacketBuilder:
         self.source_id = source_id
         self.auto = auto
         self.epoch = 0
+        self.key: bytes | None = None  # the lease secret; None: plain v1 packets
         self.seq = 0
         self.last_t_send_ns = 0  # the send stamp of the packet `build` returned last
         self._zero_arms = (0.0,) * 14
@@ -56,4 +58,4 @@ class PacketBuilder:
             waist_yaw=waist,
         )
         self.seq = (self.seq + 1) & 0xFFFFFFFF
-        return encode(packet)
+        return encode(packet, self.key)

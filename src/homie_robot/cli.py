@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="task scenes: the first episode's layout; each reset without a seed takes the next (default 0)")
     p.add_argument(
         "--policy", metavar="CKPT|none",
-        help="π_loco checkpoint (.onnx, .pt) the legs run; default in sim: the one homie ships (trained with "
+        help="π_loco checkpoint (.npz weights, .onnx; .pt TorchScript with --allow-torchscript) the legs run; "
+        "default in sim: the one homie ships (trained with "
         "homie-train-loco), with --scene or on hardware: none; none: legs hold the default pose",
     )
     p.add_argument("--policy-profile", metavar="NAME|TOML", help="policy layout (default: CKPT's .toml, else homie_g1)")
@@ -123,6 +124,8 @@ def run(argv: list[str]) -> int:
             ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
             "on" if cfg.harness else "off", cfg.policy or "default pose (no policy)",
         )
+        if cfg.accept_unauthenticated:
+            log.warning("accepting plain v1 command packets: anyone who can publish on the command key can drive")
         services = {c.robot: RobotService(c, profile, backends[c.robot], session, shutdown, locomotion[c.robot]) for c in cfgs}
         if world is None:
             services[cfg.robot].run()
@@ -181,7 +184,7 @@ def load_locomotion(cfg: RobotServiceConfig, profile: RobotProfile) -> LocoRunne
         return None
     from homie_robot.loco.runner import LocoRunner
 
-    return LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile)
+    return LocoRunner.from_checkpoint(cfg.policy, profile, cfg.policy_profile, cfg.allow_torchscript)
 
 
 entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)

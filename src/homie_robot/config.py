@@ -22,7 +22,12 @@ class RobotServiceConfig:
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1
+    allow_torchscript: bool = field(default=False, metadata=opt(
+        "let --policy be a TorchScript file (.pt, .ts): a program that runs as it loads; only from a source you trust"))
     rt_priority: int = field(default=10, metadata=opt("SCHED_FIFO priority of the communication threads, 0 = off"))
+    accept_unauthenticated: bool = field(default=False, metadata=opt(
+        "also accept v1 command packets (a CRC, no tag): then anyone who can publish on the command key can "
+        "drive by copying the holder's id and epoch from a state message"))
 
     def __post_init__(self) -> None:
         if not self.speed > 0:

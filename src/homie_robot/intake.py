@@ -3,6 +3,11 @@
 Runs on the receive thread, once per packet. A rejected packet touches nothing but its
 counter; an accepted one replaces `latest`, which the control loop reads once per tick.
 Clamping is judged per packet here so `clamped` counts packets, as docs/protocol.md says.
+
+Only authenticated (v2) packets are accepted unless the robot was started to accept plain
+v1 ones too: a v2 packet must carry the tag of the current lease's secret, which only the
+holder's acquire was answered with. The tag is checked before the sequence, so a forgery
+cannot move the sequence window and lock the holder out.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from homie_common.packet import CommandPacket, Flag, RejectReason, decode
+from homie_common.packet import VERSION_AUTH, CommandPacket, Flag, RejectReason, authentic, decode
 from homie_common.profiles import RobotProfile
 from homie_common.stats import LatencyLog
 from homie_robot.lease import LeaseArbiter
@@ -63,9 +68,10 @@ class IntakeCounters:
 
 
 class CommandIntake:
-    def __init__(self, profile: RobotProfile, lease: LeaseArbiter) -> None:
+    def __init__(self, profile: RobotProfile, lease: LeaseArbiter, accept_plain: bool = False) -> None:
         self.profile = profile
         self.lease = lease
+        self.accept_plain = accept_plain  # v1 packets (CRC, no tag) too: anyone on the bus can forge those
         self.counters = IntakeCounters()
         self.latency = LatencyLog()
         self.latest: AcceptedCommand | None = None
@@ -88,8 +94,12 @@ class CommandIntake:
             if isinstance(result, RejectReason):
                 return self._reject(result)
             p = result
+            if p.version != VERSION_AUTH and not self.accept_plain:
+                return self._reject(RejectReason.UNAUTHENTICATED)
             if not self.lease.allows(p.source_id, p.lease_epoch):
                 return self._reject(RejectReason.NOT_OWNER)
+            if p.version == VERSION_AUTH and not authentic(data, self.lease.packet_key()):
+                return self._reject(RejectReason.MAC)
             if self._seq_epoch != self.lease.epoch:
                 self._seq_epoch, self._last_seq = self.lease.epoch, None
             if self._last_seq is not None and not seq_newer(p.seq, self._last_seq):

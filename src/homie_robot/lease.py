@@ -165,6 +165,11 @@ class LeaseArbiter:
             self._set_holder(None, "", False, f"holder {self.holder} sent nothing valid for {silence_ns / 1e9:g} s", now_ns)
             return True
 
+    def packet_key(self) -> bytes | None:
+        """The secret the holder's command packets are tagged with; None until it acquires."""
+        with self._lock:
+            return self._secret
+
     def allows(self, source_id: int, epoch: int) -> bool:
         with self._lock:
             return self.holder is not None and source_id == self.holder and epoch == self.epoch

@@ -82,7 +82,7 @@ class RobotService:
         self.keys = RobotKeys(cfg.robot)
         self._lease_events: collections.deque[dict] = collections.deque(maxlen=64)
         self.lease = LeaseArbiter(on_change=self._on_lease_change)
-        self.intake = CommandIntake(profile, self.lease)
+        self.intake = CommandIntake(profile, self.lease, cfg.accept_unauthenticated)
         self.controller = Controller(
             profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel,
             cfg.hand_max_vel, locomotion,

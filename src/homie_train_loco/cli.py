@@ -16,7 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", type=Path, metavar="STATE", help="state.pt to continue from (exactly)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's run.out_dir)")
     p.add_argument("--iterations", type=int, help="stop at this iteration count (default: the config's)")
-    p.add_argument("--export", type=Path, metavar="PT", help="with --resume: only export the policy and exit")
+    p.add_argument("--export", type=Path, metavar="NPZ", help="with --resume: only export the policy (weights + profile) and exit")
     p.add_argument("--no-progress", action="store_true")
     return p
 

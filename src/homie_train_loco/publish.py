@@ -3,7 +3,7 @@
     python -m homie_train_loco.publish --run runs/g1 \
         --dest src/homie_robot/loco/checkpoints/homie_mj_g1 --record artifacts/loco/homie_mj_g1
 
-Scores `policy_last.pt` (or, with `--iteration N`, the run's kept `policy_<N>.pt`) with
+Scores `policy_last.npz` (or, with `--iteration N`, the run's kept `policy_<N>.npz`) with
 eval-loco (the paper's protocol, random upper-body poses) on several seeds, 100 episodes
 each, pooled, and if it beats the published one copies the policy, its profile, the eval
 JSON and plot (`--dest`: what the robot package ships). The run's record (`--record`:
@@ -30,6 +30,7 @@ from types import SimpleNamespace
 
 from homie_robot.loco import eval_cli
 
+from .export import POLICY_SUFFIX
 from .trainer import load_state, save_state
 
 MAX_FILE_BYTES = 10_000_000
@@ -84,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     state = load_state(a.run / "state.pt")
     source = "policy_last" if a.iteration is None else f"policy_{a.iteration:06d}"
-    if not (a.run / f"{source}.pt").is_file():
-        print(f"publish: error: {a.run / source}.pt does not exist (the run keeps every keep_every-th)", file=sys.stderr)
+    if not (a.run / f"{source}{POLICY_SUFFIX}").is_file():
+        print(f"publish: error: {a.run / source}{POLICY_SUFFIX} does not exist (the run keeps every keep_every-th)", file=sys.stderr)
         return 2
     iteration = int(state["iteration"]) if a.iteration is None else a.iteration
     try:
@@ -99,13 +100,13 @@ def main(argv: list[str] | None = None) -> int:
     staging = a.run / "publish"
     staging.mkdir(exist_ok=True)
     # export-time snapshot: copy first so the trainer can overwrite policy_last meanwhile
-    for ext in (".pt", ".toml"):
+    for ext in (POLICY_SUFFIX, ".toml"):
         shutil.copyfile(a.run / f"{source}{ext}", staging / f"policy{ext}")
     reports = []
     for i, seed in enumerate(a.seeds):
         report = staging / f"eval_seed{seed}.json"
         first = ["--plot", str(staging / "eval.png"), "--squat-sweep"] if i == 0 else []  # the sweep has no randomness
-        rc = eval_cli.main(["--policy", str(staging / "policy.pt"), "--episodes", str(a.episodes), "--seed", str(seed),
+        rc = eval_cli.main(["--policy", str(staging / f"policy{POLICY_SUFFIX}"), "--episodes", str(a.episodes), "--seed", str(seed),
                             "--json", str(report), *first])
         if rc != 0:
             return rc
@@ -117,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     old_path = a.dest / "eval.json"
     better = not old_path.is_file() or score(new["summary"]) > score(json.loads(old_path.read_text())["summary"])
     (record / "latest").mkdir(exist_ok=True)
-    for name in ("policy.pt", "policy.toml", "eval.json", "eval.png"):
+    for name in (f"policy{POLICY_SUFFIX}", "policy.toml", "eval.json", "eval.png"):
         shutil.copyfile(staging / name, record / "latest" / name)
         if better:
             shutil.copyfile(staging / name, a.dest / name)

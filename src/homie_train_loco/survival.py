@@ -49,14 +49,15 @@ def plain_env_config(cfg: TrainConfig, ratio: float, episodes: int) -> TrainConf
 
 def survival(policy: Path, cfg: TrainConfig, ratio: float, episodes: int, seed: int = 11) -> Survival:
     """Run each env's first episode to its end (fall or time-out) with the policy's mean action."""
-    import torch
+    from homie_robot.loco.policies import NpzPolicy
+    from homie_robot.loco.profile import profile_for_checkpoint
 
     from .env import VecEnv
 
-    net = torch.jit.load(str(policy))
     beside = policy.with_suffix(".toml")
     if beside.is_file():  # the layout it was trained with (as the runner picks it), not today's config's
         cfg.sim.policy_profile = str(beside)
+    net = NpzPolicy(policy, profile_for_checkpoint(policy, None))
     env = VecEnv(plain_env_config(cfg, ratio, episodes), np.random.default_rng(seed))
     ended = np.zeros(episodes, dtype=bool)
     out = Survival(ratio, episodes, 0)
@@ -64,8 +65,7 @@ def survival(policy: Path, cfg: TrainConfig, ratio: float, episodes: int, seed: 
         obs, _ = env.observe()
         for step in range(env.max_steps):
             command = env.command.copy()  # before the step: a reset replaces a fallen env's command
-            with torch.no_grad():
-                action = net(torch.from_numpy(obs)).numpy()
+            action = net.batch(obs)
             r = env.step(action)
             obs = r.obs
             for i in np.flatnonzero(r.done & ~r.timeout & ~ended):
@@ -80,7 +80,7 @@ def survival(policy: Path, cfg: TrainConfig, ratio: float, episodes: int, seed: 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m homie_train_loco.survival", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--policy", type=Path, required=True, metavar="CKPT", help="TorchScript policy from homie-train-loco")
+    p.add_argument("--policy", type=Path, required=True, metavar="CKPT", help="weights (.npz) from homie-train-loco")
     p.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="training TOML (default: configs/g1.toml)")
     p.add_argument("--ratios", type=float, nargs="+", default=[0.0, 0.9, 1.0])
     p.add_argument("--episodes", type=int, default=200, help="per ratio (default 200)")

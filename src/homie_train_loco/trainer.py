@@ -254,14 +254,14 @@ class Trainer:
                 ret = row["mean_return"]
                 if self.iteration % cfg.run.checkpoint_every == 0 or self.iteration == total:
                     self.save(self.out_dir / "state.pt")
-                    self.export(self.out_dir / "policy_last.pt")
+                    self.export(self.out_dir / "policy_last")
                     if np.isfinite(ret) and ret > best:
                         best = ret
-                        self.export(self.out_dir / "policy_best_return.pt")
+                        self.export(self.out_dir / "policy_best_return")
                     plot_metrics(log.path, self.out_dir / "learning_curves.png")
                 if cfg.run.keep_every and self.iteration % cfg.run.keep_every == 0:
                     self.save(self.out_dir / f"state_{self.iteration:06d}.pt")
-                    self.export(self.out_dir / f"policy_{self.iteration:06d}.pt")
+                    self.export(self.out_dir / f"policy_{self.iteration:06d}")
         finally:
             progress.close()
             log.close()

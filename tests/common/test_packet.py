@@ -1,4 +1,4 @@
-"""The command packet codec against docs/protocol.md (v1)."""
+"""The command packet codec against docs/protocol.md: plain v1 and authenticated v2."""
 
 import math
 import struct
@@ -13,7 +13,9 @@ from homie_common.packet import (
     PACKET_SIZE,
     CommandPacket,
     Flag,
+    VERSION_AUTH,
     RejectReason,
+    authentic,
     decode,
     encode,
 )
@@ -104,7 +106,8 @@ def test_random_bodies_with_valid_header_and_crc_never_raise(tail):
         (lambda b: b[:-1], RejectReason.LENGTH),
         (lambda b: b + b"\0", RejectReason.LENGTH),
         (lambda b: resign(b"XM" + b[2:]), RejectReason.MAGIC),
-        (lambda b: resign(b[:2] + b"\x02" + b[3:]), RejectReason.VERSION),
+        (lambda b: resign(b[:2] + b"\x03" + b[3:]), RejectReason.VERSION),
+        (lambda b: resign(b[:2] + b"\x00" + b[3:]), RejectReason.VERSION),
         (lambda b: b[:124] + bytes(4), RejectReason.CRC),
         (lambda b: resign(b[:3] + bytes([b[3] | 0x40]) + b[4:]), RejectReason.FLAGS),
         (lambda b: resign(b[:3] + bytes([b[3] | 0x80]) + b[4:]), RejectReason.FLAGS),
@@ -147,3 +150,33 @@ def test_seq_wraps_at_32_bits():
 def test_flag_helper():
     p = sample_packet(flags=int(Flag.ESTOP | Flag.ARMS_VALID))
     assert p.has(Flag.ESTOP) and p.has(Flag.ARMS_VALID) and not p.has(Flag.LOCO_VALID)
+
+
+KEY = bytes(range(16))
+
+
+@given(packets)
+@settings(max_examples=200)
+def test_v2_roundtrip_carries_the_tag_of_its_key(p):
+    b = encode(p, KEY)
+    q = decode(b)
+    assert isinstance(q, CommandPacket) and q.version == VERSION_AUTH
+    assert (q.source_id, q.lease_epoch, q.seq, q.t_send_ns, q.hands) == (p.source_id, p.lease_epoch, p.seq, p.t_send_ns, p.hands)
+    assert authentic(b, KEY)
+    assert not authentic(b, bytes(16)) and not authentic(b, None)
+
+
+@given(st.integers(0, PACKET_SIZE * 8 - 1))
+def test_any_bit_flipped_in_a_v2_packet_breaks_its_tag(bit):
+    b = bytearray(encode(sample_packet(), KEY))
+    b[bit // 8] ^= 1 << (bit % 8)
+    r = decode(bytes(b))
+    # Flips in the header are caught by decode; everywhere else, the tag no longer matches.
+    assert isinstance(r, RejectReason) or not authentic(bytes(b), KEY)
+
+
+def test_a_v1_packet_resigned_as_v2_has_no_valid_tag():
+    """Setting the version byte of a CRC packet to 2 does not make it authenticated."""
+    b = encode(sample_packet())
+    forged = b[:2] + bytes([VERSION_AUTH]) + b[3:]
+    assert isinstance(decode(forged), CommandPacket) and not authentic(forged, KEY)

@@ -87,3 +87,37 @@ def test_network_options_are_checked_before_the_model_loads(args, message):
     r = run([console_script("homie-robot"), "--sim", *args])
     assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert "loaded" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def one_line_error(r, message):
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert lines and message in lines[-1], r.stderr
+
+
+@pytest.mark.parametrize("name, content, message", [
+    ("p.npz", b"\0junk", "not a weights file"),
+    ("p.onnx", b"", "not a loadable ONNX model"),
+    ("p.pt", b"\0junk", "is TorchScript, which is a program, not data"),
+])
+def test_a_corrupted_policy_file_is_one_line(tmp_path, port, name, content, message):
+    if name.endswith(".onnx"):
+        pytest.importorskip("onnxruntime", reason="the onnx extra (onnxruntime) is not installed")
+    path = tmp_path / name
+    path.write_bytes(content)
+    r = run([console_script("homie-robot"), "--sim", "--policy", str(path), "--listen", f"tcp/127.0.0.1:{port}"], timeout=90)
+    one_line_error(r, message)
+
+
+def test_a_robot_profile_with_wrong_keys_is_one_line(tmp_path, port):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[robot]\nbogus = 1\n')
+    r = run([console_script("homie-robot"), "--sim", "--profile", str(bad), "--listen", f"tcp/127.0.0.1:{port}"])
+    one_line_error(r, "missing 'loco_limits'")
+
+
+def test_a_garbage_pi_auto_checkpoint_is_one_line(tmp_path, port):
+    bad = tmp_path / "policy.pt"
+    bad.write_bytes(b"\x80\x02junk" * 20)
+    r = run([console_script("homie-policy"), "--checkpoint", str(bad), "--connect", f"tcp/127.0.0.1:{port}"], timeout=90)
+    one_line_error(r, "not a homie-train-auto checkpoint")

@@ -14,7 +14,7 @@ from homie_common import qos
 from homie_common.keys import RobotKeys, source_instance
 from homie_common.lease import LeaseReply, LeaseRequest
 from tests.e2e.procs import StateRecorder, robot
-from tests.fuzz_packets import PacketFactory
+from tests.fuzz_packets import N_REASONS, PacketFactory
 
 pytestmark = pytest.mark.e2e
 N_MALFORMED = 5000
@@ -42,7 +42,7 @@ def test_malformed_stream_rejected_by_reason_while_valid_stream_drives(tmp_path,
         # BLOCK, not the command preset's DROP: this test must deliver every packet it counts.
         fuzz_qos = qos.QoS(qos.COMMAND.priority, zenoh.CongestionControl.BLOCK, True)
         pub = fuzz_qos.publisher(rec.session, keys.cmd)
-        f = PacketFactory(SOURCE, lease.epoch, seed=7)
+        f = PacketFactory(SOURCE, lease.epoch, lease.secret, seed=7)
         expected: Counter = Counter()
         valid = 0
         arms = np.zeros(14)
@@ -69,7 +69,7 @@ def test_malformed_stream_rejected_by_reason_while_valid_stream_drives(tmp_path,
         final = rec.wait_for(lambda s: s.counters["accepted"] + sum(s.counters["rejected"].values())
                              >= valid + N_MALFORMED, timeout=3.0) or rec.latest()
         c = final.counters
-        assert sum(expected.values()) == N_MALFORMED and len(expected) == 8
+        assert sum(expected.values()) == N_MALFORMED and len(expected) == N_REASONS
         assert c["accepted"] <= valid  # not one malformed packet accepted
         assert c["accepted"] >= 0.99 * valid
         for reason, n in expected.items():
@@ -87,4 +87,4 @@ def _with_arms(f: PacketFactory, arms: np.ndarray) -> bytes:
     p = decode(f.sent_valid[-1])
     p.arms = tuple(float(a) for a in arms)
     p.t_send_ns = time.time_ns()
-    return encode(p)
+    return encode(p, f.key)

@@ -34,11 +34,11 @@ def lease_op(session, keys, op: str, source: int = SOURCE, name: str = "hardenin
     raise AssertionError(f"no reply to lease {op}")
 
 
-def packet(g1, epoch: int, seq: int, t_send_ns: int) -> bytes:
+def packet(g1, epoch: int, seq: int, t_send_ns: int, key: bytes | None, source: int = SOURCE, flags: int = int(ALL_VALID)) -> bytes:
     pose = g1.default_pose
-    return encode(CommandPacket(flags=int(ALL_VALID), source_id=SOURCE, lease_epoch=epoch, seq=seq, t_send_ns=t_send_ns,
+    return encode(CommandPacket(flags=flags, source_id=source, lease_epoch=epoch, seq=seq, t_send_ns=t_send_ns,
                                 loco=(0.0, 0.0, 0.0, g1.loco.default_height), arms=tuple(float(a) for a in pose[g1.arm_idx]),
-                                hands=g1.hands_to_wire(pose[g1.hand_idx])))
+                                hands=g1.hands_to_wire(pose[g1.hand_idx])), key)
 
 
 def test_a_packet_sent_at_the_end_of_time_does_not_stop_the_robot(tmp_path, port, g1):
@@ -51,9 +51,9 @@ def test_a_packet_sent_at_the_end_of_time_does_not_stop_the_robot(tmp_path, port
         lease = lease_op(rec.session, keys, "acquire")
         assert lease.ok
         pub = qos.COMMAND.publisher(rec.session, keys.cmd)
-        pub.put(packet(g1, lease.epoch, 1, 2**64 - 1))  # valid in every field the wire checks
+        pub.put(packet(g1, lease.epoch, 1, 2**64 - 1, lease.secret))  # valid in every field the wire checks
         for seq in range(2, 40):
-            pub.put(packet(g1, lease.epoch, seq, time.time_ns()))
+            pub.put(packet(g1, lease.epoch, seq, time.time_ns(), lease.secret))
             time.sleep(0.004)
         after = rec.wait_for(lambda s: s.counters.get("accepted", 0) >= 39, timeout=10.0)
         assert after is not None, "the robot stopped accepting packets after the far-future one"

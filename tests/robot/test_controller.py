@@ -35,7 +35,7 @@ class Rig:
         self.seq += 1
         p = CommandPacket(flags=flags, source_id=5, lease_epoch=self.lease.epoch, seq=self.seq,
                           loco=(0.0, 0.0, 0.0, 0.74), arms=tuple(float(a) for a in arms))
-        assert self.intake.offer(encode(p)) is None
+        assert self.intake.offer(encode(p, self.lease.packet_key())) is None
         self.intake.latest.mono_ns = self.now  # stamp on the simulated clock
 
     def tick(self, n=1, arms=None):

@@ -6,7 +6,7 @@ from homie_common.keys import source_instance
 from homie_common.lease import LeaseRequest
 from homie_robot.intake import CommandIntake
 from homie_robot.lease import LeaseArbiter
-from tests.fuzz_packets import PacketFactory
+from tests.fuzz_packets import N_REASONS, PacketFactory
 
 N = 100_000
 
@@ -14,9 +14,10 @@ N = 100_000
 def test_hundred_thousand_malformed_packets_none_accepted(g1):
     lease = LeaseArbiter()
     lease.token_appeared(source_instance(9))
-    assert lease.handle(LeaseRequest("acquire", 9)).ok
+    reply = lease.handle(LeaseRequest("acquire", 9))
+    assert reply.ok
     intake = CommandIntake(g1, lease)
-    f = PacketFactory(9, lease.epoch, seed=1)
+    f = PacketFactory(9, lease.epoch, reply.secret, seed=1)
     expected: Counter = Counter()
     valid = 0
     for data, reason in f.stream(N):
@@ -32,5 +33,5 @@ def test_hundred_thousand_malformed_packets_none_accepted(g1):
     assert c.accepted == valid
     assert sum(expected.values()) == N
     assert {k: v for k, v in c.rejected.items() if v} == dict(expected)
-    assert len(expected) == 8  # every class occurred
+    assert len(expected) == N_REASONS  # every class occurred
     assert intake.latest.packet.seq == last_valid_seq  # still tracking the valid stream

@@ -5,7 +5,7 @@ import pytest
 
 from homie_common.keys import source_instance
 from homie_common.lease import LeaseRequest
-from homie_common.packet import ALL_VALID, CommandPacket, Flag, encode
+from homie_common.packet import ALL_VALID, CommandPacket, Flag, encode, tag
 from homie_robot.intake import CommandIntake, seq_newer
 from homie_robot.lease import LeaseArbiter
 
@@ -17,10 +17,12 @@ def holder_intake(g1, source_id=11):
     return CommandIntake(g1, lease), lease
 
 
-def pkt(seq, source_id=11, epoch=1, **kw):
+def pkt(lease, seq, source_id=11, epoch=1, plain=False, **kw):
+    """A packet tagged with the lease's secret (v2), or a plain v1 one."""
     kw.setdefault("flags", int(ALL_VALID))
     kw.setdefault("loco", (0.0, 0.0, 0.0, 0.74))
-    return encode(CommandPacket(source_id=source_id, lease_epoch=epoch, seq=seq, t_send_ns=1, **kw))
+    key = None if plain else lease.packet_key()
+    return encode(CommandPacket(source_id=source_id, lease_epoch=epoch, seq=seq, t_send_ns=1, **kw), key)
 
 
 @pytest.mark.parametrize(
@@ -33,12 +35,12 @@ def test_seq_serial_arithmetic_wraps(seq, last, newer):
 
 
 def test_accepts_in_order_and_rejects_duplicates_replays_reorders(g1):
-    intake, _ = holder_intake(g1)
-    assert intake.offer(pkt(10)) is None
-    assert intake.offer(pkt(11)) is None
-    assert intake.offer(pkt(11)) == "stale_seq"  # duplicate
-    assert intake.offer(pkt(5)) == "stale_seq"  # replay / reorder
-    assert intake.offer(pkt(13)) is None  # a gap (loss) is fine
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 10)) is None
+    assert intake.offer(pkt(lease, 11)) is None
+    assert intake.offer(pkt(lease, 11)) == "stale_seq"  # duplicate
+    assert intake.offer(pkt(lease, 5)) == "stale_seq"  # replay / reorder
+    assert intake.offer(pkt(lease, 13)) is None  # a gap (loss) is fine
     c = intake.counters
     assert c.accepted == 3 and c.rejected["stale_seq"] == 2
 
@@ -46,38 +48,38 @@ def test_accepts_in_order_and_rejects_duplicates_replays_reorders(g1):
 def test_identical_copy_is_a_repeat_but_an_altered_one_is_not(g1):
     """--copies 2 sends each packet twice: the copy is stale_seq (as docs/protocol.md says) and also
     counted as a repeat; a different packet reusing the seq is only stale_seq."""
-    intake, _ = holder_intake(g1)
-    first = pkt(20)
+    intake, lease = holder_intake(g1)
+    first = pkt(lease, 20)
     assert intake.offer(first) is None
     assert intake.offer(first) == "stale_seq"
-    assert intake.offer(pkt(20, arms=(0.1,) * 14)) == "stale_seq"  # same seq, other content
-    assert intake.offer(pkt(19)) == "stale_seq"
+    assert intake.offer(pkt(lease, 20, arms=(0.1,) * 14)) == "stale_seq"  # same seq, other content
+    assert intake.offer(pkt(lease, 19)) == "stale_seq"
     c = intake.counters
     assert c.accepted == 1 and c.rejected["stale_seq"] == 3 and c.repeats == 1
     assert intake.counters.as_dict()["repeats"] == 1
 
 
 def test_seq_accepted_across_wraparound(g1):
-    intake, _ = holder_intake(g1)
+    intake, lease = holder_intake(g1)
     for seq in (2**32 - 2, 2**32 - 1, 0, 1):
-        assert intake.offer(pkt(seq)) is None
+        assert intake.offer(pkt(lease, seq)) is None
 
 
 def test_non_holder_and_wrong_epoch_rejected(g1):
     intake, lease = holder_intake(g1)
-    assert intake.offer(pkt(1, source_id=99)) == "not_owner"
-    assert intake.offer(pkt(2, epoch=lease.epoch + 1)) == "not_owner"
+    assert intake.offer(pkt(lease, 1, source_id=99)) == "not_owner"
+    assert intake.offer(pkt(lease, 2, epoch=lease.epoch + 1)) == "not_owner"
     assert intake.latest is None and intake.counters.rejected["not_owner"] == 2
 
 
 def test_rejected_packet_never_changes_latest(g1):
-    intake, _ = holder_intake(g1)
-    assert intake.offer(pkt(1, arms=(0.2,) * 14)) is None
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 1, arms=(0.2,) * 14)) is None
     before = intake.latest
-    bad = bytearray(pkt(2, arms=(1.0,) * 14))
+    bad = bytearray(pkt(lease, 2, arms=(1.0,) * 14))
     bad[40] ^= 0xFF
-    assert intake.offer(bytes(bad)) == "crc"
-    assert intake.offer(pkt(3, arms=(1.0,) * 14, source_id=5)) == "not_owner"
+    assert intake.offer(bytes(bad)) == "mac"
+    assert intake.offer(pkt(lease, 3, arms=(1.0,) * 14, source_id=5)) == "not_owner"
     assert intake.offer(b"junk") == "length"
     assert intake.latest is before
     np.testing.assert_allclose(intake.latest.arms, 0.2, atol=1e-6)
@@ -85,33 +87,68 @@ def test_rejected_packet_never_changes_latest(g1):
 
 def test_new_epoch_resets_sequence_window(g1):
     intake, lease = holder_intake(g1)
-    assert intake.offer(pkt(1000)) is None
+    assert intake.offer(pkt(lease, 1000)) is None
     assert lease.handle(LeaseRequest("release", 11, secret=lease._secret)).ok
     assert lease.handle(LeaseRequest("acquire", 11)).ok
-    assert intake.offer(pkt(0, epoch=lease.epoch)) is None  # a restarted cockpit starts at 0
+    assert intake.offer(pkt(lease, 0, epoch=lease.epoch)) is None  # a restarted cockpit starts at 0
 
 
 def test_out_of_range_values_are_clamped_and_counted(g1):
-    intake, _ = holder_intake(g1)
-    assert intake.offer(pkt(1, loco=(5.0, 0.0, 0.0, 2.0), arms=(10.0,) * 14)) is None
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 1, loco=(5.0, 0.0, 0.0, 2.0), arms=(10.0,) * 14)) is None
     cmd = intake.latest
     assert cmd.loco[0] == g1.loco.vx[1] and cmd.loco[3] == g1.loco.height[1]
     np.testing.assert_allclose(cmd.arms, g1.upper[g1.arm_idx])
     assert intake.counters.clamped == 1
-    assert intake.offer(pkt(2)) is None
+    assert intake.offer(pkt(lease, 2)) is None
     assert intake.counters.clamped == 1
 
 
 def test_out_of_range_in_an_invalid_group_is_not_counted(g1):
-    intake, _ = holder_intake(g1)
+    intake, lease = holder_intake(g1)
     flags = int(Flag.LOCO_VALID)
-    assert intake.offer(pkt(1, flags=flags, arms=(10.0,) * 14)) is None
+    assert intake.offer(pkt(lease, 1, flags=flags, arms=(10.0,) * 14)) is None
     assert intake.counters.clamped == 0
 
 
 def test_hands_decoded_over_joint_range(g1):
-    intake, _ = holder_intake(g1)
-    assert intake.offer(pkt(1, hands=(0,) * 7 + (65535,) * 7)) is None
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 1, hands=(0,) * 7 + (65535,) * 7)) is None
     h = intake.latest.hands
     np.testing.assert_allclose(h[:7], g1.lower[g1.hand_idx][:7])
     np.testing.assert_allclose(h[7:], g1.upper[g1.hand_idx][7:])
+
+
+def test_plain_v1_packets_are_refused_unless_the_robot_accepts_them(g1):
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 1, plain=True)) == "unauthenticated"
+    assert intake.latest is None
+    plain = CommandIntake(g1, lease, accept_plain=True)
+    assert plain.offer(pkt(lease, 1, plain=True)) is None
+    assert plain.offer(pkt(lease, 2)) is None  # a robot that accepts v1 still takes v2
+
+
+def test_a_packet_tagged_with_another_secret_is_refused_and_moves_nothing(g1):
+    """The audit's lock-out: a forged packet at seq + 2^31 - 1 must not move the sequence window."""
+    intake, lease = holder_intake(g1)
+    assert intake.offer(pkt(lease, 10)) is None
+    good = pkt(lease, 11)
+    forged = good[:8] + (10 + 2**31 - 1).to_bytes(4, "little") + good[12:124]
+    forged += tag(forged, bytes(16))
+    assert intake.offer(forged) == "mac"
+    assert intake.offer(good) is None  # the holder's next packet still goes through
+    assert intake.counters.rejected["mac"] == 1 and intake.counters.accepted == 2
+
+
+def test_a_transferred_lease_takes_no_packet_until_its_holder_acquires(g1):
+    """A transfer hands over the lease without a secret: packets wait for the new holder's acquire."""
+    intake, lease = holder_intake(g1)
+    lease.token_appeared(source_instance(12))
+    assert lease.handle(LeaseRequest("transfer", 11, to=12, secret=lease.packet_key())).ok
+    assert lease.packet_key() is None
+    p = encode(CommandPacket(int(ALL_VALID), 12, lease.epoch, 1, 1, (0.0, 0.0, 0.0, 0.74)), bytes(16))
+    assert intake.offer(p) == "mac"
+    reply = lease.handle(LeaseRequest("acquire", 12))
+    assert reply.ok and reply.secret == lease.packet_key()
+    p = encode(CommandPacket(int(ALL_VALID), 12, lease.epoch, 2, 1, (0.0, 0.0, 0.0, 0.74)), reply.secret)
+    assert intake.offer(p) is None

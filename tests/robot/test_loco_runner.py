@@ -1,4 +1,4 @@
-"""The π_loco runner without anyone's weights: observation layout, profiles, TorchScript."""
+"""The π_loco runner without anyone's weights: observation layout, profiles, checkpoint formats."""
 
 import numpy as np
 import pytest
@@ -68,7 +68,9 @@ def test_torchscript_checkpoint_with_profile_beside_it(g1, tmp_path):
         load_policy_profile_text().replace('name = "homie_g1"', 'name = "zero"')
     )
     assert profile_for_checkpoint(ckpt, None).name == "zero"
-    runner = LocoRunner.from_checkpoint(ckpt, g1)
+    with pytest.raises(ValueError, match="is TorchScript, which is a program"):
+        LocoRunner.from_checkpoint(ckpt, g1)  # code, not data: only when asked for
+    runner = LocoRunner.from_checkpoint(ckpt, g1, allow_code=True)
     r = MujocoBackend(g1, harness=True).read()
     legs = runner.step(r, np.array([0, 0, 0, 0.74]))
     names = [g1.joint_names[i] for i in legs.idx]
@@ -89,6 +91,69 @@ def test_bad_checkpoint_paths(g1, tmp_path, bad, message):
         path.write_bytes(b"\0")
     with pytest.raises(ValueError, match=message):
         LocoRunner.from_checkpoint(path, g1)
+
+
+class Wide(torch.nn.Module):
+    def forward(self, x):
+        return torch.zeros(x.shape[0], 7)
+
+
+def him_arrays(obs=456, frame=76, latent=32, n_act=12) -> dict:
+    rng = np.random.default_rng(1)
+    shapes = {"estimator.net.0": (64, obs), "estimator.net.2": (3 + latent, 64),
+              "actor.0": (64, frame + 3 + latent), "actor.2": (n_act, 64)}
+    out = {}
+    for name, shape in shapes.items():
+        out[f"{name}.weight"] = rng.standard_normal(shape).astype(np.float32) * 0.1
+        out[f"{name}.bias"] = rng.standard_normal(shape[0]).astype(np.float32) * 0.1
+    return out
+
+
+def write_bad(path, kind):
+    if kind == "garbage":
+        path.write_bytes(b"\x00junk, not a model" * 10)
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "wrong width":
+        np.savez(path, **him_arrays(obs=100))
+    elif kind == "wrong actions":
+        np.savez(path, **him_arrays(n_act=7))
+    elif kind == "no actor":
+        np.savez(path, **{k: v for k, v in him_arrays().items() if k.startswith("estimator")})
+    elif kind == "pickled":
+        np.save(path.with_suffix(""), np.array([{"a": 1}], dtype=object), allow_pickle=True)
+        path.with_suffix(".npy").rename(path)
+    elif kind == "wide":
+        torch.jit.script(Wide()).save(str(path))
+
+
+@pytest.mark.parametrize("name, kind, message", [
+    ("p.npz", "garbage", "not a weights file"),
+    ("p.npz", "empty", "not a weights file"),
+    ("p.npz", "pickled", "not a weights file"),
+    ("p.npz", "wrong width", "the estimator reads 100 values, the profile builds 456"),
+    ("p.npz", "wrong actions", "the actor gives 7 actions, the profile drives 12"),
+    ("p.npz", "no actor", "no layers actor"),
+    ("p.onnx", "garbage", "not a loadable ONNX model"),
+    ("p.onnx", "empty", "not a loadable ONNX model"),
+    ("p.pt", "garbage", "not a TorchScript module"),
+    ("p.pt", "wide", r"gives \(7,\) actions, profile homie_g1 drives 12"),
+])
+def test_a_checkpoint_that_is_not_what_it_says_is_one_error_when_it_loads(g1, tmp_path, name, kind, message):
+    if name.endswith(".onnx"):
+        pytest.importorskip("onnxruntime", reason="the onnx extra (onnxruntime) is not installed")
+    path = tmp_path / name
+    write_bad(path, kind)
+    with pytest.raises(ValueError, match=message):
+        LocoRunner.from_checkpoint(path, g1, allow_code=True)
+
+
+def test_a_weights_checkpoint_runs_the_profiles_network(g1, tmp_path):
+    path = tmp_path / "w.npz"
+    np.savez(path, **him_arrays())
+    runner = LocoRunner.from_checkpoint(path, g1)
+    legs = runner.step(MujocoBackend(g1, harness=True).read(), np.array([0.3, 0, 0, 0.74]))
+    assert legs.q.shape == (14,) and np.isfinite(legs.q).all() and runner.bad_outputs == 0
 
 
 def test_curriculum_fraction_stays_in_unit_interval_and_widens_with_ratio():

@@ -37,11 +37,14 @@ def load_json(path: str | Path, error: type[Exception], missing: str) -> dict:
     """The document at `path`; `error(...)` naming `missing` (what to run) when there is none."""
     path = Path(path)
     try:
-        return json.loads(path.read_text())
+        doc = json.loads(path.read_text())
     except FileNotFoundError:
         raise error(f"no {missing} at {path}") from None
     except (OSError, ValueError) as e:
         raise error(f"{path}: unreadable ({e})") from None
+    if not isinstance(doc, dict):
+        raise error(f"{path}: not a calibration (a JSON object), but {type(doc).__name__}: recalibrate")
+    return doc
 
 
 def check_format(doc: dict, fmt: str, version: int, what: str, error: type[Exception], source: str) -> None:

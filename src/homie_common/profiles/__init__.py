@@ -152,13 +152,26 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
     """Load a bundled profile by name (`g1`) or any profile TOML by path."""
     path = Path(name_or_path)
     if path.suffix == ".toml":
-        text = path.read_text()
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ValueError(f"robot profile {path}: {exc.strerror or exc}") from None
     else:
         try:
             text = resources.files(__package__).joinpath(f"{name_or_path}.toml").read_text()
         except FileNotFoundError:
             raise ValueError(f"no robot profile named {name_or_path!r}") from None
-    raw = tomllib.loads(text)
+    try:
+        return _parse(tomllib.loads(text))
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"robot profile {name_or_path}: not TOML ({exc})") from None
+    except KeyError as exc:
+        raise ValueError(f"robot profile {name_or_path}: missing {exc.args[0]!r}") from None
+    except (TypeError, AttributeError) as exc:
+        raise ValueError(f"robot profile {name_or_path}: a value has the wrong type ({exc})") from None
+
+
+def _parse(raw: dict) -> RobotProfile:
     loco = raw["loco_limits"]
     profile = RobotProfile(
         name=raw["name"],

@@ -135,7 +135,16 @@ def _plot(rows, path: Path) -> None:
 
 
 def load_policy(path: Path, device: str = "cpu") -> tuple[ChunkPolicy, dict]:
-    ckpt = torch.load(Path(path) / CHECKPOINT if Path(path).is_dir() else path, map_location=device, weights_only=True)
-    model = ChunkPolicy(PolicyConfig(**ckpt["config"]))
-    model.load_state_dict(ckpt["state_dict"])
+    """The checkpoint's policy, read as data (weights_only); anything else is one ValueError."""
+    file = Path(path) / CHECKPOINT if Path(path).is_dir() else Path(path)
+    if not file.is_file():
+        raise ValueError(f"π_auto checkpoint {file}: no such file")
+    try:
+        ckpt = torch.load(file, map_location=device, weights_only=True)
+        model = ChunkPolicy(PolicyConfig(**ckpt["config"]))
+        model.load_state_dict(ckpt["state_dict"])
+    except Exception as exc:  # torch's unpickler and load_state_dict raise many kinds; all mean "not ours"
+        detail = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else ""
+        raise ValueError(f"π_auto checkpoint {file}: not a homie-train-auto checkpoint ({type(exc).__name__}"
+                         f"{': ' + detail if detail else ''})") from None
     return model.eval().to(device), ckpt

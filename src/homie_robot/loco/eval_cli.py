@@ -23,6 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-robot eval-loco", description=__doc__)
     p.add_argument("--policy", required=True, metavar="CKPT")
     p.add_argument("--policy-profile", metavar="NAME|TOML")
+    p.add_argument("--allow-torchscript", action="store_true",
+                   help="let --policy be TorchScript (.pt, .ts): a program that runs as it loads; only from a source you trust")
     p.add_argument("--profile", default="g1", help="robot profile (default g1)")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
@@ -105,7 +107,7 @@ def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     try:
         robot = load_profile(args.profile)
-        runner = LocoRunner.from_checkpoint(args.policy, robot, args.policy_profile)
+        runner = LocoRunner.from_checkpoint(args.policy, robot, args.policy_profile, args.allow_torchscript)
         backend = MujocoBackend(robot, harness=False)
     except (AssetError, ValueError, RuntimeError) as exc:
         print(f"homie-robot eval-loco: error: {exc}", file=sys.stderr)

@@ -40,6 +40,7 @@ class PolicyProfile:
     kp: np.ndarray
     kd: np.ndarray
     squat_reference: SquatReference | None = None  # leg-target offsets that follow the height command
+    network: str = "him"  # the architecture a weights-only (.npz) checkpoint is run with (loco/networks.py)
 
     @property
     def frame_size(self) -> int:
@@ -76,9 +77,12 @@ def _parse(text: str, where: str) -> PolicyProfile:
             default_pose={k: float(v) for k, v in raw.get("default_pose", {}).items()},
             kp=np.array(raw["gains"]["kp"], dtype=np.float64),
             kd=np.array(raw["gains"]["kd"], dtype=np.float64),
+            network=str(raw.get("network", "him")),
         )
     except KeyError as exc:
         raise ValueError(f"policy profile {where}: missing {exc.args[0]!r}") from None
+    except (TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f"policy profile {where}: a value has the wrong type ({exc})") from None
     if len(p.command_scale) != 4:
         raise ValueError(f"policy profile {where}: scales.command needs 4 values")
     if len(p.kp) != len(p.actions) or len(p.kd) != len(p.actions):
@@ -96,6 +100,8 @@ def load_policy_profile(name_or_path: str | Path) -> PolicyProfile:
             return _parse(path.read_text(), str(path))
         except OSError as exc:
             raise ValueError(f"policy profile {path}: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"policy profile {path}: not TOML ({exc})") from None
     try:
         text = resources.files("homie_robot.loco").joinpath(f"profiles/{name_or_path}.toml").read_text()
     except FileNotFoundError:

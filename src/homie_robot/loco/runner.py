@@ -44,10 +44,12 @@ class LocoRunner:
         self.reference_height = self.reference.top if self.reference else 0.0
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, robot: RobotProfile, profile: str | None = None) -> "LocoRunner":
+    def from_checkpoint(cls, path: str | Path, robot: RobotProfile, profile: str | None = None,
+                        allow_code: bool = False) -> "LocoRunner":
+        """`allow_code`: TorchScript too, which runs the file's own code (policies.py)."""
         path = Path(path)
         prof = profile_for_checkpoint(path, profile)
-        return cls(load_policy(path, prof), prof, robot)
+        return cls(load_policy(path, prof, allow_code), prof, robot)
 
     def reset(self) -> None:
         self.obs.reset()

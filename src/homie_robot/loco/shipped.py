@@ -14,7 +14,7 @@ NO_POLICY = "none"  # --policy none: no π_loco, legs hold the default pose (wit
 
 
 def shipped_policy() -> Path:
-    return Path(str(resources.files("homie_robot.loco").joinpath(f"{SHIPPED_DIR}/policy.pt")))
+    return Path(str(resources.files("homie_robot.loco").joinpath(f"{SHIPPED_DIR}/policy.npz")))
 
 
 def resolve_policy(requested: str | None, backend: str, scene: str | None = None) -> str | None:

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from homie_robot import loco
 from homie_train_loco.config import load_config
 from homie_train_loco.survival import DEFAULT_CONFIG, main, plain_env_config, survival
 
-PUBLISHED = Path(loco.__file__).parent / "checkpoints" / "homie_mj_g1" / "policy.pt"
+PUBLISHED = Path(loco.__file__).parent / "checkpoints" / "homie_mj_g1" / "policy.npz"
 
 
 def short_config():
@@ -21,15 +19,19 @@ def short_config():
     return cfg
 
 
-class Flail(torch.nn.Module):
-    """Every leg action at +4 (a knee-deep fold with the hips thrown back): no robot stands that."""
+def flail_weights(path: Path) -> None:
+    """Every leg action at +4 (a knee-deep fold with the hips thrown back): no robot stands that.
 
-    def __init__(self, n_actions: int) -> None:
-        super().__init__()
-        self.n = n_actions
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.full((obs.shape[0], self.n), 4.0)
+    A `him` network whose actor's last layer has zero weights and a bias of 4."""
+    rng = np.random.default_rng(0)
+    layers = {"estimator.net.0": (35, 456), "actor.0": (16, 76 + 35), "actor.2": (12, 16)}
+    arrays = {}
+    for name, shape in layers.items():
+        arrays[f"{name}.weight"] = (0.01 * rng.standard_normal(shape)).astype(np.float32)
+        arrays[f"{name}.bias"] = np.zeros(shape[0], np.float32)
+    arrays["actor.2.weight"][:] = 0.0
+    arrays["actor.2.bias"][:] = 4.0
+    np.savez(path, **arrays)
 
 
 def test_the_published_policy_stands_through_short_episodes_with_the_arms_at_rest():
@@ -38,10 +40,8 @@ def test_the_published_policy_stands_through_short_episodes_with_the_arms_at_res
 
 
 def test_a_flailing_policy_falls_and_each_fall_is_timed(tmp_path):
-    path = tmp_path / "flail.pt"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)  # TorchScript is the runner's format
-        torch.jit.trace(Flail(12), torch.zeros(1, 8)).save(str(path))
+    path = tmp_path / "flail.npz"
+    flail_weights(path)
     s = survival(path, short_config(), ratio=0.0, episodes=8)
     assert s.survived == 0 and len(s.falls) == 8
     assert all(0.0 < t < 3.0 and len(cmd) == 4 for t, cmd in s.falls)
@@ -58,6 +58,6 @@ def test_the_config_holds_the_ratio_and_switches_randomness_off(ratio):
 
 
 def test_the_command_line_refuses_a_missing_policy_and_bad_ratios(tmp_path, capsys):
-    assert main(["--policy", str(tmp_path / "nope.pt")]) == 2
+    assert main(["--policy", str(tmp_path / "nope.npz")]) == 2
     assert main(["--policy", str(PUBLISHED), "--ratios", "1.5"]) == 2
     assert "ratio" in capsys.readouterr().err

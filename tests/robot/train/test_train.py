@@ -106,14 +106,14 @@ def tiny_run(tmp_path_factory):
 
 def test_cli_trains_exports_and_the_runner_walks_with_it(tiny_run, g1):
     out = tiny_run
-    for name in ("state.pt", "metrics.csv", "policy_last.pt", "policy_last.toml", "learning_curves.png"):
+    for name in ("state.pt", "metrics.csv", "policy_last.npz", "policy_last.toml", "learning_curves.png"):
         assert (out / name).is_file(), name
     rows = (out / "metrics.csv").read_text().splitlines()
     assert len(rows) == 1 + 3
     # resume to a later iteration count through the CLI: the CSV continues, not restarts
     assert cli.main(["--resume", str(out / "state.pt"), "--out", str(out), "--iterations", "4", "--no-progress"]) == 0
     assert [r.split(",")[0] for r in (out / "metrics.csv").read_text().splitlines()[1:]] == ["1", "2", "3", "4"]
-    runner = LocoRunner.from_checkpoint(out / "policy_last.pt", g1)
+    runner = LocoRunner.from_checkpoint(out / "policy_last.npz", g1)
     assert runner.profile.name == "policy_last" and runner.profile.obs_size == 456
     r = run_episode(runner, MujocoBackend(g1, harness=False), lambda t: np.array([0, 0, 0, 0.74]), None, 0.2)
     assert r.living_time_s > 0 and np.isfinite(r.height_error)
@@ -122,7 +122,7 @@ def test_cli_trains_exports_and_the_runner_walks_with_it(tiny_run, g1):
 def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path):
     dest = tmp_path / "ckpt"
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
-    for name in ("policy.pt", "policy.toml", "eval.json", "resume/learner.pt", "resume/estimator.pt", "resume/envs.pt"):
+    for name in ("policy.npz", "policy.toml", "eval.json", "resume/learner.pt", "resume/estimator.pt", "resume/envs.pt"):
         assert (dest / name).is_file(), name
         assert (dest / name).stat().st_size < 10e6, name
     ev = json.loads((dest / "eval.json").read_text())
@@ -147,7 +147,7 @@ def test_publish_keeps_a_higher_ranked_policy_and_still_writes_the_latest(tiny_r
     assert json.loads((dest / "eval.json").read_text())["summary"]["survival"] == 2.0
     latest = json.loads((dest / "latest" / "eval.json").read_text())
     assert latest["summary"]["episodes"] == 2  # the second scoring, not the first
-    assert all((dest / "latest" / n).is_file() for n in ("policy.pt", "policy.toml", "eval.png"))
+    assert all((dest / "latest" / n).is_file() for n in ("policy.npz", "policy.toml", "eval.png"))
 
 
 @pytest.mark.parametrize("name", ["g1.toml", "g1_paper.toml", "tiny.toml"])
@@ -161,7 +161,7 @@ def test_shipped_configs_load(name):
 def test_publish_scores_a_kept_iteration_with_that_iterations_step_count(tiny_run, tmp_path):
     dest = tmp_path / "ckpt"
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "2", "--episodes", "1"]) == 2  # none kept
-    for ext in (".pt", ".toml"):
+    for ext in (".npz", ".toml"):
         shutil.copyfile(tiny_run / f"policy_last{ext}", tiny_run / f"policy_000002{ext}")
         shutil.copyfile(tiny_run / f"policy_last{ext}", tiny_run / f"policy_000099{ext}")
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--iteration", "99"]) == 2  # not in the metrics
