@@ -91,7 +91,7 @@ def _hold(session, keys: RobotKeys, args, shutdown: ShutdownSignal) -> int:
     print(f"holding the lease of {keys.robot} as source {source} (epoch {reply.epoch}, lease secret "
           f"{(reply.secret or b'').hex()}); Ctrl-C releases it", flush=True)
     builder = PacketBuilder(load_profile("g1"), source)
-    builder.epoch = reply.epoch
+    builder.epoch, builder.key = reply.epoch, reply.secret  # tagged packets, as the robot wants them
     pub = qos.COMMAND.publisher(session, keys.cmd)
     loop = RateLoop(50.0, stop=shutdown.event)
     while loop.wait():

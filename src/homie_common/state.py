@@ -6,6 +6,8 @@ places that know the wire names.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -131,18 +133,18 @@ class RobotState:
             imu_quat=unpack_array(imu.get("quat")),
             imu_gyro=unpack_array(imu.get("gyro")),
             base_height=m.get("base_height", 0.0),
-            base_vel=unpack_array(m["base_vel"]) if "base_vel" in m else None,
+            base_vel=unpack_array(m["base_vel"]) if m.get("base_vel") is not None else None,
             cmd=None if cmd is None else CommandEcho(**{k: v for k, v in cmd.items() if k in _ECHO_FIELDS}),
             lease_holder=lease.get("holder"),
             lease_epoch=lease.get("epoch", 0),
             lease_name=lease.get("name", ""),
             lease_auto=bool(lease.get("auto", False)),
-            engage_error=unpack_array(m["engage_error"]) if "engage_error" in m else None,
+            engage_error=unpack_array(m["engage_error"]) if m.get("engage_error") is not None else None,
             loco=unpack_array(m.get("loco")),
             counters=m.get("counters", {}),
             latency=m.get("latency", {}),
             latency_samples_us=(
-                np.frombuffer(m["latency_samples_us"], dtype=_I32).copy() if "latency_samples_us" in m else None
+                np.frombuffer(m["latency_samples_us"], dtype=_I32).copy() if m.get("latency_samples_us") is not None else None
             ),
             loop=m.get("loop", {}),
         )
@@ -183,17 +185,22 @@ def _array(m: dict, key: str, limit: int = MAX_ARRAY_BYTES, itemsize: int = 4) -
         raise _bad(f"{key!r} is not a packed array of {itemsize}-byte values")
 
 
-def _counters(v: Any, depth: int = 0) -> None:
-    """Counters are nested maps of names to counts (or rates), three deep at most."""
-    if not isinstance(v, dict) or depth > 2 or len(v) > 256:
+COUNTER_MAPS = ("rejected", "lease")  # the counters that are maps of counts; every other one is a number
+
+
+def _counters(v: Any, maps: tuple[str, ...] = ()) -> None:
+    """Counters are maps of names to finite numbers; the names in `maps` hold such a map instead."""
+    if not isinstance(v, dict) or len(v) > 256:
         raise _bad("counters are not a map of names to numbers")
     for k, x in v.items():
         if not isinstance(k, str) or len(k) > 64:
             raise _bad("a counter's name is not a short string")
-        if isinstance(x, dict):
-            _counters(x, depth + 1)
-        elif x is not None and not _num(x):
-            raise _bad(f"counter {k!r} is not a number")
+        if k in maps:
+            if not isinstance(x, dict):
+                raise _bad(f"counter {k!r} is not a map of counts")
+            _counters(x)
+        elif not (_num(x) and math.isfinite(x)):
+            raise _bad(f"counter {k!r} is not a finite number")
 
 
 def check_state_map(m: dict) -> None:
@@ -232,7 +239,7 @@ def check_state_map(m: dict) -> None:
     _text(lease, "name", limit=64)
     if not isinstance(lease.get("auto", False), bool):
         raise _bad("lease auto is not true or false")
-    _counters(m.get("counters", {}))
+    _counters(m.get("counters", {}), COUNTER_MAPS)
     _counters(m.get("loop", {}))
     latency = m.get("latency", {})
     if not isinstance(latency, dict) or not all(isinstance(k, str) and _int(v) for k, v in latency.items()):

@@ -41,6 +41,7 @@ class DriveStats:
     duration_s: float
     overruns: int
     ended_by: str  # "input" (script done, q), "signal"
+    bad_states: int = 0  # state messages refused as not the shape the robot sends (forged or damaged)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -170,6 +171,7 @@ class Driver:
         return DriveStats(
             source_id=cfg.source_id, epoch=self.builder.epoch, sent=self.sent, first_send_ns=first_ns,
             last_send_ns=last_ns, duration_s=time.monotonic() - t0, overruns=loop.stats.overruns, ended_by=ended_by,
+            bad_states=self.watch.bad,
         )
 
     def _recover_lease(self, state) -> None:

@@ -61,10 +61,11 @@ class IntakeCounters:
     # cockpit sending each packet twice (--copies 2), not a replay or a reorder.
     repeats: int = 0
     errors: int = 0  # packets the intake raised on (a bug), dropped; the first is logged
+    rx_restarts: int = 0  # times the receive loop itself failed and started reading again
 
     def as_dict(self) -> dict:
         return {"accepted": self.accepted, "rejected": dict(self.rejected), "clamped": self.clamped,
-                "repeats": self.repeats, "errors": self.errors}
+                "repeats": self.repeats, "errors": self.errors, "rx_restarts": self.rx_restarts}
 
 
 class CommandIntake:
@@ -119,6 +120,11 @@ class CommandIntake:
             first = self.counters.errors == 1
         if first:
             log.exception("a command packet made the intake raise; it and any like it are dropped and counted")
+
+    def count_restart(self) -> int:
+        with self._lock:
+            self.counters.rx_restarts += 1
+            return self.counters.rx_restarts
 
     def _reject(self, reason: RejectReason) -> RejectReason:
         self.counters.rejected[reason.value] += 1

@@ -37,6 +37,7 @@ class LeaseCounters:
     lapsed: int = 0
     takeovers: int = 0
     transfers: int = 0
+    malformed: int = 0  # requests that were not a lease request at all (answered "bad request")
 
 
 @dataclass

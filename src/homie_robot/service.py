@@ -64,6 +64,31 @@ class TokenBucket:
         return True
 
 
+def receive_commands(channel, intake: CommandIntake, stop: threading.Event) -> None:
+    """Every packet judged by the intake; nothing a packet holds may end this loop.
+
+    A packet that makes the intake raise (a bug: every field is range-checked) is counted
+    as `errors` and dropped, and the loop goes on. Should the channel itself ever raise,
+    the loop logs it and starts reading again; meanwhile no packet is accepted, so the
+    watchdog holds the robot as for a lost link. Each restart is counted (`rx_restarts`).
+    Returns when the channel ends (the session closed) or `stop` is set.
+    """
+    while not stop.is_set():
+        try:
+            for sample in channel:
+                try:
+                    intake.offer(sample.payload.to_bytes(), time.time_ns())
+                except Exception:
+                    intake.count_error()
+            return  # the channel ended: the session closed
+        except zenoh.ZError:
+            return
+        except Exception:
+            n = intake.count_restart()
+            log.exception("the command receive loop failed (restart %d); reading again", n)
+            time.sleep(0.01)
+
+
 class RobotService:
     def __init__(
         self,
@@ -108,21 +133,9 @@ class RobotService:
         self._rx.start()
 
     def _receive_loop(self) -> None:
-        """Every packet judged by the intake; nothing a packet holds may end this loop.
+        receive_commands(self._cmd_sub, self.intake, self.shutdown.event)
 
-        A packet that makes the intake raise (a bug: every field is range-checked) is
-        counted as `errors` and dropped, and the loop goes on; without accepted packets the
-        watchdog holds the robot as for a lost link.
-        """
-        intake = self.intake
-        try:
-            for sample in self._cmd_sub:
-                try:
-                    intake.offer(sample.payload.to_bytes(), time.time_ns())
-                except Exception:
-                    intake.count_error()
-        except zenoh.ZError:
-            pass  # the session closed: the subscriber's channel ends
+
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)  # the full key: another role's token with the holder's id is another token
@@ -143,6 +156,7 @@ class RobotService:
             payload = query.payload
             req = LeaseRequest.from_bytes(payload.to_bytes() if payload is not None else b"")
         except ValueError as exc:
+            self.lease.counters.malformed += 1
             reply = LeaseReply(False, self.lease.holder, self.lease.epoch, f"bad request: {exc}")
         else:
             reply = self._handle_lease(req)

@@ -164,7 +164,9 @@ def test_a_token_with_the_holders_id_under_another_role_lapses_nothing(tmp_path,
         held = rec.wait_for(lambda s: s.lease_holder == 61, timeout=30.0)
         assert held is not None, cp.output()
         keys = RobotKeys("g1a")
-        for role in ("viewer", "cockpit2", "policy"):
+        # Other roles, and the holder's own key from another session: Zenoh reports that key gone
+        # only when its last token goes, so the holder's lease outlives the impostor's token.
+        for role in ("viewer", "cockpit2", "policy", "cockpit"):
             token = rec.session.liveliness().declare_token(keys.alive(role, source_instance(61)))
             time.sleep(0.2)
             token.undeclare()

@@ -115,6 +115,20 @@ def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, po
         time.sleep(scaled(0.5))  # long enough for them to have arrived, were they let through
         c = rec.latest().counters
         assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0  # dropped before validation
+        # Nor does a state message it forges reach anyone: state comes only from the robot itself.
+        forger = watcher(robot, port, viewer_cfg)
+        try:
+            fake = rec.latest()
+            fake.mode, fake.t_ns = "estop", 12345
+            state_pub = forger.session.declare_publisher(RobotKeys("g1a").state)
+            for _ in range(50):
+                state_pub.put(fake.to_bytes())
+                time.sleep(0.005)
+            time.sleep(scaled(0.5))
+            assert any(s.t_ns == 12345 for s in forger.snapshot())  # it did send them (and heard itself)
+            assert all(s.t_ns != 12345 for s in rec.snapshot()), "a viewer's forged state reached another viewer"
+        finally:
+            forger.close()
         # While the operator drives, the viewer hears none of its packets nor its lease traffic.
         overheard: list[str] = []
         spies = [rec.session.declare_subscriber(RobotKeys("g1a").cmd, lambda s: overheard.append("cmd")),

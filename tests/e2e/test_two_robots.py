@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from homie_common.keys import RobotKeys
+from homie_common.packet import CommandPacket, decode
 from tests.conftest import free_port
 from tests.e2e.procs import Proc, StateRecorder, console_script, robot
 
@@ -25,6 +27,17 @@ def test_two_cockpits_drive_two_robots_each_its_own(tmp_path, port):
     try:
         rec["g1a"].wait_ready(ra)
         rec["g1b"].wait_ready(rb)
+        # Who sends on each robot's command key, as its own subscriber would hear it.
+        senders: dict[str, set[int]] = {"g1a": set(), "g1b": set()}
+
+        def hear(rid):
+            def on(sample):
+                p = decode(sample.payload.to_bytes())
+                if isinstance(p, CommandPacket):
+                    senders[rid].add(p.source_id)
+            return on
+
+        spies = [rec[rid].session.declare_subscriber(RobotKeys(rid).cmd, hear(rid)) for rid in senders]
         for rid, p in (("g1a", port), ("g1b", port_b)):
             left, right = POSES[rid]
             script = tmp_path / f"{rid}.txt"
@@ -43,7 +56,11 @@ def test_two_cockpits_drive_two_robots_each_its_own(tmp_path, port):
             assert driven, f"{rid} was never driven by source {source}"
             assert np.abs(np.asarray(driven[-1].q)[arm] - target).max() < 0.05
             assert {s.lease_holder for s in states} <= {None, source}  # never the other operator
-            assert states[-1].counters["rejected"]["not_owner"] == 0  # the other's packets never arrive here
+            # The other's packets never arrive here. (A not_owner or two can be the operator's own
+            # last packets, overtaken by its release on the lease channel.)
+            assert senders[rid] == {source}, senders
+        for spy in spies:
+            spy.undeclare()
     finally:
         for c in cockpits:
             c.stop()

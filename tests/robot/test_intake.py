@@ -152,3 +152,29 @@ def test_a_transferred_lease_takes_no_packet_until_its_holder_acquires(g1):
     assert reply.ok and reply.secret == lease.packet_key()
     p = encode(CommandPacket(int(ALL_VALID), 12, lease.epoch, 2, 1, (0.0, 0.0, 0.0, 0.74)), reply.secret)
     assert intake.offer(p) is None
+
+
+class FlakyChannel:
+    """A subscriber channel whose iteration fails twice before it delivers its packets."""
+
+    def __init__(self, payloads):
+        self.payloads, self.failures = list(payloads), 2
+
+    def __iter__(self):
+        if self.failures:
+            self.failures -= 1
+            raise RuntimeError("the channel broke")
+        for p in self.payloads:
+            yield type("Sample", (), {"payload": type("P", (), {"to_bytes": lambda self, p=p: p})()})()
+
+
+def test_a_receive_loop_that_fails_is_restarted_and_counted(g1, caplog):
+    import threading
+
+    from homie_robot.service import receive_commands
+
+    intake, lease = holder_intake(g1)
+    receive_commands(FlakyChannel([pkt(lease, 1), b"junk", pkt(lease, 2)]), intake, threading.Event())
+    c = intake.counters
+    assert c.rx_restarts == 2 and c.accepted == 2 and c.rejected["length"] == 1
+    assert "the command receive loop failed (restart 2)" in caplog.text
