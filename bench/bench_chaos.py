@@ -17,8 +17,9 @@ seconds one fault is injected at random:
 - `video`: the video service is killed and restarted.
 
 Invariants, from every state message the robot publishes (50 Hz) and from its counters:
-no packet from anyone but the cockpit is accepted (each spoof and flood burst is counted as
-rejected, to the packet: they are sent reliably), no upper-body target moves faster than the
+no packet from anyone but the cockpit is accepted (no state echoes a forged packet as the
+last accepted one, and each spoof and flood burst is counted as rejected, to the packet:
+they are sent reliably), no upper-body target moves faster than the
 slew limit between two ticks, the robot never falls, is never damped or e-stopped, the
 robot process never exits; and its memory (RSS) over the run. Also reported: faults by kind,
 the control loop's rate per 10 s window. No fault is aimed to make the robot fall: a fall
@@ -58,6 +59,7 @@ COCKPIT_ID = 61
 MAX_VEL = 3.0  # rad/s, the robot's default upper-body slew limit (homie-robot --max-vel)
 TICK_S = 0.02
 BAD_MODES = ("fallen", "damping", "estop")
+SPOOF_T_SEND = 1_000_000_000  # the send stamps of forged packets (1970): an echo of one means it was accepted
 
 
 def rss_mb(pid: int) -> float:
@@ -76,14 +78,18 @@ class Checker:
         self.prev = None
         self.violations: list[dict] = []
         self.states = 0
+        self.modes: Counter = Counter()
         self.max_step = 0.0
         self.t0 = time.monotonic()
 
     def see(self, s) -> None:
         self.states += 1
+        self.modes[s.mode] += 1
         t = time.monotonic() - self.t0
         if s.mode in BAD_MODES:
             self.violate(t, "mode", f"{s.mode}: {s.reason}")
+        if s.cmd is not None and SPOOF_T_SEND <= s.cmd.t_send_ns < SPOOF_T_SEND + 10_000:
+            self.violate(t, "accepted", f"a forged packet was accepted (seq {s.cmd.seq})")
         if self.prev is not None and s.q_target.size and self.prev.q_target.size:
             ticks = max(1, s.loop["ticks"] - self.prev.loop["ticks"])
             step = float(np.abs(s.q_target[self.arms] - self.prev.q_target[self.arms]).max()) / ticks
@@ -102,7 +108,7 @@ def spoof_packets(state, rng: random.Random, n: int) -> list[bytes]:
     for k in range(n):
         flags = int(ALL_VALID | (Flag.ESTOP if rng.random() < 0.3 else 0))
         p = CommandPacket(flags, state.lease_holder or COCKPIT_ID, state.lease_epoch,
-                          (state.cmd.seq if state.cmd else 0) + rng.randrange(1, 2**31), time.time_ns(),
+                          (state.cmd.seq if state.cmd else 0) + rng.randrange(1, 2**31), SPOOF_T_SEND + k,
                           (0.0, 0.0, 0.0, 0.74), (0.0, 0.0, 0.0, 1.2, 0.0, 0.0, 0.0) * 2)
         out.append(encode(p, None if k % 2 else rng.randbytes(16)))
     return out
@@ -207,15 +213,17 @@ def main() -> int:
                     if i % 40 == 39:  # 4 000 a second
                         time.sleep(max(0.0, t0 + (i + 1) / 4000 - time.monotonic()))
                 expected_rejects += len(data)
-                # Each one refused under its own reason, to the packet: none can have been accepted.
-                reasons = ("crc",) if kind == "flood" else ("unauthenticated", "mac")
+                # Each one refused, to the packet: a plain one as unauthenticated, a tagged one as not
+                # the holder's (when the epoch it copied has moved on) or as a forged tag. The cockpit
+                # never sends a broken CRC, nor plain or mis-tagged packets, so none of these is its.
+                reasons = ("crc",) if kind == "flood" else ("unauthenticated", "not_owner", "mac")
 
                 def refused(s, reasons=reasons, before=before):
                     return sum(s.counters["rejected"][r] - before["rejected"][r] for r in reasons)
 
                 got = rec.wait_for(lambda s: refused(s) >= len(data), timeout=5)
                 time.sleep(0.2)
-                if got is None or refused(rec.latest()) != len(data):
+                if got is None or refused(rec.latest()) < len(data):
                     checker.violate(now - checker.t0, "uncounted",
                                     f"{kind}: {refused(rec.latest())} of {len(data)} refused as {'/'.join(reasons)}")
             elif kind == "lease":
@@ -242,7 +250,7 @@ def main() -> int:
             "machine": machine_info(), "minutes": args.minutes, "seed": args.seed,
             "faults": dict(faults), "faults_total": sum(faults.values()),
             "cockpit_sessions": runs["cockpit"], "video_sessions": runs["video"],
-            "states_checked": checker.states, "violations": len(checker.violations),
+            "states_checked": checker.states, "modes": dict(checker.modes), "violations": len(checker.violations),
             "violation_list": checker.violations,
             "max_arm_target_step_rad_per_tick": checker.max_step, "slew_limit_rad_per_tick": MAX_VEL * TICK_S,
             "loop_hz": {"min": min(window_rates), "p50": float(np.median(window_rates)), "windows": len(window_rates)},

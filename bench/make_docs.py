@@ -227,6 +227,41 @@ def eval_loco(d: dict) -> list[str]:
     return out
 
 
+def flood(d: dict) -> list[str]:
+    what = {"mac": "forged packets in the holder's name with a guessed secret (each refused by its tag)",
+            "crc": "plain packets with a broken CRC"}.get(d.get("kind", "crc"), d.get("kind"))
+    return [f"`homie-robot --sim` ({d['policy']} π_loco) held by a valid 250 Hz stream, flooded with {what} "
+            "([safety.md](safety.md)).", "",
+            *table(["flood (packets/s)", "sent", "counted as rejected", "loop before (Hz)", "loop during (Hz)", "mode after"],
+                   [[num(d["flood_rate"], 0), num(d["flood_sent"], 0), num(d["flood_counted"], 0),
+                     num(d["loop_hz_before"]), num(d["loop_hz_during"]), d["mode_after"]]])]
+
+
+def sigterm(d: dict) -> list[str]:
+    return [f"SIGTERM to exit, beside {d['load_processes']} CPU-bound processes, worst of {len(d['rounds'])} rounds "
+            "([safety.md](safety.md)).", "",
+            *table(["process", "worst (s)"], [[k, num(v, 2)] for k, v in sorted(d["worst_s"].items())])]
+
+
+def chaos(d: dict) -> list[str]:
+    faults = ", ".join(f"{k} {v}" for k, v in sorted(d["faults"].items()))
+    mem, loop = d["robot_rss_mb"], d["loop_hz"]
+    modes = ", ".join(f"{k} {100 * v / d['states_checked']:.0f} %" for k, v in sorted(d["modes"].items(), key=lambda kv: -kv[1]))
+    return [f"{num(d['minutes'], 0)} minutes of `homie-robot --sim` (shipped π_loco, no harness) driven by the wave "
+            f"script, under random faults, seed {d['seed']} ([safety.md](safety.md)).", "",
+            *table(["figure", "result"], [
+                ["faults injected", f"{d['faults_total']} ({faults})"],
+                ["cockpit sessions / video sessions", f"{d['cockpit_sessions']} / {d['video_sessions']}"],
+                ["states checked", f"{d['states_checked']} ({modes})"],
+                ["invariant violations", str(d["violations"])],
+                ["largest arm target step (rad per tick)", f"{num(d['max_arm_target_step_rad_per_tick'], 3)} "
+                                                          f"(limit {num(d['slew_limit_rad_per_tick'], 3)})"],
+                ["control loop, 10 s windows (Hz)", f"median {num(loop['p50'])}, worst {num(loop['min'])}"],
+                ["robot RSS (MB)", f"{num(mem['first'], 0)} at the start, {num(mem['last'], 0)} at the end, "
+                                   f"max {num(mem['max'], 0)}"],
+            ]), "", "![chaos](../bench/results/chaos.png)"]
+
+
 def suite(d: dict) -> list[str]:
     rows = []
     for name, r in d["results"].items():
@@ -286,6 +321,12 @@ SECTIONS = [
     ("auto.json", "π_auto training and inference", "python bench/bench_auto.py --json bench/results/auto.json", auto),
     ("policy_loop.json", "π_auto's 10 Hz loop, deployed", "python bench/bench_policy_loop.py --json "
      "bench/results/policy_loop.json", policy_loop),
+    ("flood.json", "A flood of packets the robot must refuse", "python bench/bench_flood.py --json "
+     "bench/results/flood.json", flood),
+    ("sigterm.json", "SIGTERM to exit under load", "python bench/bench_sigterm.py --json bench/results/sigterm.json",
+     sigterm),
+    ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "
+     "--plot bench/results/chaos.png", chaos),
 ]
 
 
