@@ -25,7 +25,7 @@ from homie_common.keys import RobotKeys, source_instance
 from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.packet import PACKET_SIZE, tag
 from homie_common.state import RobotState
-from tests.e2e.procs import StateRecorder, cockpit, robot
+from tests.e2e.procs import cockpit
 from tests.e2e.test_hardening_e2e import lease_op
 from tests.timing import scaled
 
@@ -55,35 +55,29 @@ def packets(source: int, epoch: int, key: bytes, first_seq: int):
             yield name, raw + tag(raw, key)
 
 
-def test_command_packets_with_every_field_at_its_extremes(tmp_path, port):
-    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
-    rec = StateRecorder(port)
-    try:
-        rec.wait_ready(proc)
-        keys = RobotKeys("g1a")
-        token = rec.session.liveliness().declare_token(keys.alive("cockpit", source_instance(SOURCE)))
-        lease = lease_op(rec.session, keys, "acquire", source=SOURCE)
-        assert lease.ok
-        pub = qos.QoS(qos.COMMAND.priority, zenoh.CongestionControl.BLOCK, True).publisher(rec.session, keys.cmd)
-        sent = 0
-        for _, data in packets(SOURCE, lease.epoch, lease.secret, 1):
-            assert len(data) == PACKET_SIZE
-            pub.put(data)
-            sent += 1
-            time.sleep(0.003)
-        judged = rec.wait_for(lambda s: s.counters["accepted"] + sum(s.counters["rejected"].values()) >= sent, timeout=10)
-        assert judged is not None, rec.latest().counters
-        c = judged.counters
-        assert c["accepted"] + sum(c["rejected"].values()) == sent and c["errors"] == 0, c
-        assert c["accepted"] > 0 and c["rejected"]["nonfinite"] > 0 and c["rejected"]["not_owner"] > 0, c
-        t0 = judged.loop["ticks"]
-        time.sleep(scaled(0.5))
-        assert proc.p.poll() is None and rec.latest().loop["ticks"] > t0  # the loop runs on
-        assert all(abs(x) < 10 for x in rec.latest().q_target)  # clamped to the joint limits, never 3.4e38
-        token.undeclare()
-    finally:
-        rec.close()
-        proc.stop()
+def test_command_packets_with_every_field_at_its_extremes(still_robot):
+    proc, rec = still_robot
+    keys = RobotKeys("g1a")
+    token = rec.session.liveliness().declare_token(keys.alive("cockpit", source_instance(SOURCE)))
+    lease = lease_op(rec.session, keys, "acquire", source=SOURCE)
+    assert lease.ok
+    pub = qos.QoS(qos.COMMAND.priority, zenoh.CongestionControl.BLOCK, True).publisher(rec.session, keys.cmd)
+    sent = 0
+    for _, data in packets(SOURCE, lease.epoch, lease.secret, 1):
+        assert len(data) == PACKET_SIZE
+        pub.put(data)
+        sent += 1
+        time.sleep(0.003)
+    judged = rec.wait_for(lambda s: s.counters["accepted"] + sum(s.counters["rejected"].values()) >= sent, timeout=10)
+    assert judged is not None, rec.latest().counters
+    c = judged.counters
+    assert c["accepted"] + sum(c["rejected"].values()) == sent and c["errors"] == 0, c
+    assert c["accepted"] > 0 and c["rejected"]["nonfinite"] > 0 and c["rejected"]["not_owner"] > 0, c
+    t0 = judged.loop["ticks"]
+    time.sleep(scaled(0.5))
+    assert proc.p.poll() is None and rec.latest().loop["ticks"] > t0  # the loop runs on
+    assert all(abs(x) < 10 for x in rec.latest().q_target)  # clamped to the joint limits, never 3.4e38
+    token.undeclare()
 
 
 def lease_requests():
@@ -96,29 +90,23 @@ def lease_requests():
     yield from (b"", b"\xc1", msgpack.packb([1, 2, 3]), msgpack.packb("acquire"), b"\x00" * (2 << 20))
 
 
-def test_lease_requests_with_every_field_at_its_extremes(tmp_path, port):
-    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
-    rec = StateRecorder(port)
-    try:
-        rec.wait_ready(proc)
-        keys = RobotKeys("g1a")
-        malformed = answered = 0
-        for payload in lease_requests():
-            try:
-                LeaseRequest.from_bytes(payload)
-            except ValueError:
-                malformed += 1
-            replies = [r for r in rec.session.get(keys.lease, payload=payload, timeout=scaled(5.0)) if r.ok is not None]
-            assert len(replies) == 1, payload[:80]
-            LeaseReply.from_bytes(replies[0].ok.payload.to_bytes())  # a well-formed answer to each
-            answered += 1
-        assert answered > 500 and malformed > 0
-        counted = rec.wait_for(lambda s: s.counters["lease"]["malformed"] >= malformed, timeout=5)
-        assert counted is not None and counted.counters["lease"]["malformed"] == malformed, rec.latest().counters
-        assert proc.p.poll() is None and counted.lease_holder is None  # nothing moved the lease
-    finally:
-        rec.close()
-        proc.stop()
+def test_lease_requests_with_every_field_at_its_extremes(still_robot):
+    proc, rec = still_robot
+    keys = RobotKeys("g1a")
+    malformed = answered = 0
+    for payload in lease_requests():
+        try:
+            LeaseRequest.from_bytes(payload)
+        except ValueError:
+            malformed += 1
+        replies = [r for r in rec.session.get(keys.lease, payload=payload, timeout=scaled(5.0)) if r.ok is not None]
+        assert len(replies) == 1, payload[:80]
+        LeaseReply.from_bytes(replies[0].ok.payload.to_bytes())  # a well-formed answer to each
+        answered += 1
+    assert answered > 500 and malformed > 0
+    counted = rec.wait_for(lambda s: s.counters["lease"]["malformed"] >= malformed, timeout=5)
+    assert counted is not None and counted.counters["lease"]["malformed"] == malformed, rec.latest().counters
+    assert proc.p.poll() is None and counted.lease_holder is None  # nothing moved the lease
 
 
 def forged_states(real: dict):
@@ -134,17 +122,14 @@ def forged_states(real: dict):
     yield from (b"", b"\xc1", msgpack.packb([1]), msgpack.packb({"v": 1}))
 
 
-def test_a_driving_cockpit_takes_forged_states_of_every_shape(tmp_path, port):
+def test_a_driving_cockpit_takes_forged_states_of_every_shape(still_robot, tmp_path, port):
+    _, rec = still_robot
     script = tmp_path / "still.txt"
     script.write_text("0.0 height=0.74\n12.0\n")
     stats = tmp_path / "cockpit.json"
-    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
-    rec = StateRecorder(port)
-    cp = None
+    cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--source-id", "61",
+                 "--rt-priority", "0", "--json", str(stats))
     try:
-        rec.wait_ready(proc)
-        cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--source-id", "61",
-                     "--rt-priority", "0", "--json", str(stats))
         driving = rec.wait_for(lambda s: s.lease_holder == 61, timeout=30.0)
         assert driving is not None, cp.output()
         real = msgpack.unpackb(driving.to_bytes(), raw=False)
@@ -163,7 +148,4 @@ def test_a_driving_cockpit_takes_forged_states_of_every_shape(tmp_path, port):
         assert "Traceback" not in cp.output(), cp.output()
         assert json.loads(stats.read_text())["bad_states"] == bad
     finally:
-        if cp is not None:
-            cp.stop()
-        rec.close()
-        proc.stop()
+        cp.stop()

@@ -3,6 +3,7 @@ robot; one without a certificate, or with one from another CA, never reaches it.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -118,8 +119,7 @@ def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, po
         # Nor does a state message it forges reach anyone: state comes only from the robot itself.
         forger = watcher(robot, port, viewer_cfg)
         try:
-            fake = rec.latest()
-            fake.mode, fake.t_ns = "estop", 12345
+            fake = dataclasses.replace(rec.latest(), mode="estop", t_ns=12345)  # a copy: rec's own stays as it came
             state_pub = forger.session.declare_publisher(RobotKeys("g1a").state)
             for _ in range(50):
                 state_pub.put(fake.to_bytes())

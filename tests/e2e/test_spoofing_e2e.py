@@ -30,14 +30,12 @@ def forged(state, seq: int, key: bytes | None, flags: int = int(ALL_VALID)) -> b
     return encode(CommandPacket(flags, VICTIM, state.lease_epoch, seq, time.time_ns(), (0.0, 0.0, 0.0, 0.74), arms), key)
 
 
-def test_nobody_but_the_holder_gets_a_packet_accepted(tmp_path, port, g1):
+def test_nobody_but_the_holder_gets_a_packet_accepted(still_robot, tmp_path, port, g1):
+    _, rec = still_robot
     script = tmp_path / "still.txt"
     script.write_text("0.0 height=0.74\n40.0\n")
-    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
-    rec = StateRecorder(port)
     cp = None
     try:
-        rec.wait_ready(proc)
         cp = cockpit(port, tmp_path / "cockpit.log", "--input", "script", str(script), "--source-id", str(VICTIM),
                      "--rt-priority", "0")
         driving = rec.wait_for(lambda s: s.lease_holder == VICTIM and s.mode == "teleop", timeout=30.0)
@@ -68,8 +66,6 @@ def test_nobody_but_the_holder_gets_a_packet_accepted(tmp_path, port, g1):
     finally:
         if cp is not None:
             cp.stop()
-        rec.close()
-        proc.stop()
 
 
 def test_plain_packets_only_where_the_robot_was_told_to_take_them(tmp_path, port, g1):

@@ -1,0 +1,20 @@
+"""Fixtures of the end-to-end tests."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.e2e.procs import StateRecorder, robot
+
+
+@pytest.fixture
+def still_robot(tmp_path, port):
+    """A `homie-robot --sim --policy none` (in the harness) and a recorder of its states, ready."""
+    proc = robot(port, tmp_path / "robot.log", "--policy", "none")
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(proc)
+        yield proc, rec
+    finally:
+        rec.close()
+        proc.stop()
