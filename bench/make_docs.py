@@ -237,6 +237,20 @@ def flood(d: dict) -> list[str]:
                      num(d["loop_hz_before"]), num(d["loop_hz_during"]), d["mode_after"]]])]
 
 
+def linkemu(d: dict) -> list[str]:
+    wg, cut = d["wifi_good"], d["cut_to_hold_ms"]
+    return ["The Wi-Fi link emulator between two network namespaces, and link cuts to a `homie-robot --sim` driven "
+            "by a scripted cockpit through it ([networking.md](networking.md) §5, [safety.md](safety.md)).", "",
+            *table(["figure", "result"], [
+                ["clean link RTT, median / p99 (ms)", f"{num(d['clean_rtt_ms']['median'], 3)} / {num(d['clean_rtt_ms']['p99'], 3)}"],
+                ["wifi-good RTT median, one way median, IQR (ms)",
+                 f"{num(wg['rtt_median_ms'], 2)}, {num(wg['one_way_median_ms'], 2)}, {num(wg['one_way_iqr_ms'], 2)}"],
+                ["8 Mbit/s cap, 20 offered (Mbit/s)", num(d["cap8_mbit_at_20_offered"], 2)],
+                [f"link cut -> hold, from the last accepted command, {len(cut['trials'])} cuts (ms)",
+                 f"median {num(cut['median'])}, worst {num(cut['worst'])}"],
+            ])]
+
+
 def sigterm(d: dict) -> list[str]:
     return [f"SIGTERM to exit, beside {d['load_processes']} CPU-bound processes, worst of {len(d['rounds'])} rounds "
             "([safety.md](safety.md)).", "",
@@ -323,6 +337,8 @@ SECTIONS = [
      "bench/results/policy_loop.json", policy_loop),
     ("flood.json", "A flood of packets the robot must refuse", "python bench/bench_flood.py --json "
      "bench/results/flood.json", flood),
+    ("linkemu.json", "Link emulator and link cuts", "sudo python bench/bench_linkemu.py --trials 50 --json "
+     "bench/results/linkemu.json", linkemu),
     ("sigterm.json", "SIGTERM to exit under load", "python bench/bench_sigterm.py --json bench/results/sigterm.json",
      sigterm),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "

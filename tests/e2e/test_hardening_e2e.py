@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 
 import msgpack
+import numpy as np
 import pytest
 
 from homie_common import qos
@@ -202,6 +203,30 @@ def test_a_storm_of_damp_requests_is_rate_limited(tmp_path, port):
         assert all("damp requests a second" in r.reason for r in refused), {r.reason for r in refused}
         assert proc.p.poll() is None
         token.undeclare()
+    finally:
+        rec.close()
+        proc.stop()
+
+
+def test_a_policy_that_outputs_nan_holds_the_legs_in_the_real_service(tmp_path, port, g1):
+    """The audit: a π_loco whose output is NaN reached MuJoCo's controls and the robot collapsed.
+    Weights that make every action NaN: the service runs on, each bad step counted, legs held."""
+    from tests.robot.test_loco_runner import him_arrays
+
+    arrays = him_arrays()
+    arrays["actor.2.bias"][:] = np.nan
+    policy = tmp_path / "nan.npz"
+    np.savez(policy, **arrays)
+    proc = robot(port, tmp_path / "robot.log", "--policy", str(policy), "--harness")
+    rec = StateRecorder(port)
+    try:
+        first = rec.wait_ready(proc)
+        later = rec.wait_for(lambda s: s.loop["ticks"] >= first.loop["ticks"] + 50, timeout=20)
+        assert later is not None and proc.p.poll() is None, proc.output()
+        c = later.counters
+        assert c["policy_bad_outputs"] >= 40, c  # every tick since the start
+        assert np.isfinite(later.q_target).all() and np.isfinite(later.q).all()
+        assert later.mode not in ("fallen", "damping"), (later.mode, later.reason)
     finally:
         rec.close()
         proc.stop()

@@ -92,3 +92,49 @@ def test_plain_packets_only_where_the_robot_was_told_to_take_them(tmp_path, port
         finally:
             rec.close()
             proc.stop()
+
+
+def test_forgeries_over_the_udp_link_are_refused_too(tmp_path, port, g1):
+    """The audit: commands on the UDP link cannot ride TLS. The tag does not need TLS: over the
+    shipped UDP pair, a cockpit drives and an impostor on the same UDP link gets nothing accepted."""
+    from tests.e2e.procs import Proc, console_script
+    from tests.e2e.test_deploy_configs import DEPLOY, localize
+
+    robot_cfg = localize(DEPLOY / "robot-udp-commands.json5", tmp_path / "robot.json5", port)
+    cockpit_cfg = localize(DEPLOY / "cockpit-udp-commands.json5", tmp_path / "cockpit.json5", port)
+    proc = Proc([console_script("homie-robot"), "--sim", "--policy", "none", "--zenoh-config", str(robot_cfg)],
+                tmp_path / "robot.log")
+    rec = StateRecorder(port)
+    script = tmp_path / "still.txt"
+    script.write_text("0.0 height=0.74\n30.0\n")
+    cp = impostor = None
+    try:
+        rec.wait_ready(proc)
+        cp = Proc([console_script("homie-cockpit"), "--zenoh-config", str(cockpit_cfg), "--input", "script", str(script),
+                   "--source-id", str(VICTIM), "--rt-priority", "0"], tmp_path / "cockpit.log")
+        seen = rec.wait_for(lambda s: s.lease_holder == VICTIM and s.mode == "teleop", timeout=30.0)
+        assert seen is not None, cp.output()
+        impostor = StateRecorder(port, config_file=cockpit_cfg)  # its command packets take the UDP link
+        pub = qos.COMMAND.publisher(impostor.session, RobotKeys("g1a").cmd)
+        before = rec.latest().counters["rejected"]
+        marker = 1_000_000_000  # the forgeries' send stamps: an echo of one would mean it was accepted
+        for k in range(100):
+            p = CommandPacket(int(ALL_VALID), VICTIM, seen.lease_epoch, seen.cmd.seq + 10 + k, marker + k,
+                              (0.0, 0.0, 0.0, 0.74), (0.0, 0.0, 0.0, 1.2, 0.0, 0.0, 0.0) * 2)
+            pub.put(encode(p, None if k % 2 else os.urandom(16)))
+            time.sleep(0.002)
+        time.sleep(1.0)
+        after = rec.latest().counters["rejected"]
+        refused = sum(after[r] - before[r] for r in ("unauthenticated", "mac", "not_owner"))
+        assert refused >= 90, (before, after)  # best effort: a datagram or two may be lost, none accepted
+        during = [s for s in rec.snapshot() if s.t_ns >= seen.t_ns]
+        assert not any(s.cmd is not None and marker <= s.cmd.t_send_ns < marker + 100 for s in during)
+        assert all(s.mode == "teleop" for s in during[-10:]), rec.latest().reason
+    finally:
+        for p in (cp,):
+            if p is not None:
+                p.stop()
+        if impostor is not None:
+            impostor.close()
+        rec.close()
+        proc.stop()
