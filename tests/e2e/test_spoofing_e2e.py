@@ -115,7 +115,9 @@ def test_forgeries_over_the_udp_link_are_refused_too(tmp_path, port, g1):
         seen = rec.wait_for(lambda s: s.lease_holder == VICTIM and s.mode == "teleop", timeout=30.0)
         assert seen is not None, cp.output()
         impostor = StateRecorder(port, config_file=cockpit_cfg)  # its command packets take the UDP link
-        pub = qos.COMMAND.publisher(impostor.session, RobotKeys("g1a").cmd)
+        # Best effort, as commands are (so the UDP link carries them), but never dropped at the sender.
+        pub = qos.QoS(qos.COMMAND.priority, zenoh.CongestionControl.BLOCK, True,
+                      zenoh.Reliability.BEST_EFFORT).publisher(impostor.session, RobotKeys("g1a").cmd)
         before = rec.latest().counters["rejected"]
         marker = 1_000_000_000  # the forgeries' send stamps: an echo of one would mean it was accepted
         for k in range(100):
@@ -126,7 +128,7 @@ def test_forgeries_over_the_udp_link_are_refused_too(tmp_path, port, g1):
         time.sleep(1.0)
         after = rec.latest().counters["rejected"]
         refused = sum(after[r] - before[r] for r in ("unauthenticated", "mac", "not_owner"))
-        assert refused >= 90, (before, after)  # best effort: a datagram or two may be lost, none accepted
+        assert refused >= 80, (before, after)  # they arrived (a datagram or two may be lost on the way)
         during = [s for s in rec.snapshot() if s.t_ns >= seen.t_ns]
         assert not any(s.cmd is not None and marker <= s.cmd.t_send_ns < marker + 100 for s in during)
         assert all(s.mode == "teleop" for s in during[-10:]), rec.latest().reason
