@@ -7,7 +7,6 @@ places that know the wire names.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass, field
 from typing import Any
 

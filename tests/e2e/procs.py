@@ -12,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,19 @@ def cockpit(port: int, log: Path, *extra: str, robot_id: str = "g1a") -> Proc:
     return Proc(
         [console_script("homie-cockpit"), "--robot", robot_id, "--connect", f"tcp/127.0.0.1:{port}", *extra], log
     )
+
+
+@contextmanager
+def watched_robot(port: int, log: Path, *extra: str):
+    """A `homie-robot --sim` and a recorder of its states, ready; both stopped however the block ends."""
+    proc = robot(port, log, *extra)
+    rec = StateRecorder(port)
+    try:
+        rec.wait_ready(proc)
+        yield proc, rec
+    finally:
+        rec.close()
+        proc.stop()
 
 
 class StateRecorder:

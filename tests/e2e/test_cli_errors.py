@@ -102,7 +102,7 @@ def one_line_error(r, message):
 ])
 def test_a_corrupted_policy_file_is_one_line(tmp_path, port, name, content, message):
     if name.endswith(".onnx"):
-        pytest.importorskip("onnxruntime", reason="the onnx extra (onnxruntime) is not installed")
+        pytest.importorskip("onnxruntime", reason="ONNX checkpoints need onnxruntime, which is not installed: pip install -e '.[onnx]'")
     path = tmp_path / name
     path.write_bytes(content)
     r = run([console_script("homie-robot"), "--sim", "--policy", str(path), "--listen", f"tcp/127.0.0.1:{port}"], timeout=90)

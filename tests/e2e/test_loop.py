@@ -8,7 +8,7 @@ import signal
 import numpy as np
 import pytest
 
-from tests.e2e.procs import StateRecorder, cockpit, robot
+from tests.e2e.procs import cockpit, watched_robot
 
 pytestmark = pytest.mark.e2e
 
@@ -36,14 +36,8 @@ def arm_vector(pose):
 
 @pytest.fixture
 def live_robot(tmp_path, port):
-    proc = robot(port, tmp_path / "robot.log")
-    rec = StateRecorder(port)
-    try:
-        rec.wait_ready(proc)
-        yield proc, rec
-    finally:
-        rec.close()
-        proc.stop()
+    with watched_robot(port, tmp_path / "robot.log") as running:
+        yield running
 
 
 def test_script_drives_arms_and_hands_then_robot_holds(live_robot, tmp_path, port, g1):

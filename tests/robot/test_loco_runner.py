@@ -141,7 +141,7 @@ def write_bad(path, kind):
 ])
 def test_a_checkpoint_that_is_not_what_it_says_is_one_error_when_it_loads(g1, tmp_path, name, kind, message):
     if name.endswith(".onnx"):
-        pytest.importorskip("onnxruntime", reason="the onnx extra (onnxruntime) is not installed")
+        pytest.importorskip("onnxruntime", reason="ONNX checkpoints need onnxruntime, which is not installed: pip install -e '.[onnx]'")
     path = tmp_path / name
     write_bad(path, kind)
     with pytest.raises(ValueError, match=message):

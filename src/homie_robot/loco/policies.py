@@ -40,6 +40,7 @@ class NpzPolicy:
             raise ValueError(f"policy profile {profile.name}: unknown network {profile.network!r} "
                              f"(known: {', '.join(NETWORKS)})") from None
         self.net = network(arrays, profile.obs_size, len(profile.actions), f"policy checkpoint {path}")
+        check_output(self, path, profile)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return self.net(obs)
@@ -123,7 +124,4 @@ def load_policy(path: Path, profile: PolicyProfile, allow_code: bool = False) ->
     if path.suffix in CODE_FORMATS and not allow_code:
         raise ValueError(f"policy checkpoint {path} is TorchScript, which is a program, not data: load it only if "
                          "you trust its source, with --allow-torchscript (or export its weights as .npz)")
-    policy = factory(path, profile)
-    if isinstance(policy, NpzPolicy):
-        check_output(policy, path, profile)
-    return policy
+    return factory(path, profile)
