@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from homie_drive.config import DriveConfig
+from homie_cockpit.web.config import WebConfig
 from homie_cockpit.inputs import INPUTS, InputError, make_input
 from homie_drive.script import shipped_scripts
 from homie_drive.lease_client import LeaseError
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a simulated task scene: once holding the lease, start a new episode laid out for SEED "
                         "(-1: the next seed)")
     p.add_argument("--camera", default="head", help="video camera shown on the web page (default head)")
+    add_options(p.add_argument_group("operator page (--web)"), WebConfig)
     p.add_argument("--json", type=Path, metavar="FILE",
                    help="write a JSON summary of what was sent on exit")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -78,6 +80,7 @@ def run(argv: list[str]) -> int:
         return 2
     try:
         cfg = from_args(DriveConfig, args)
+        web_cfg = from_args(WebConfig, args)
         check_id("robot", cfg.robot)
         profile = load_profile(cfg.profile)
         device = _emulated_input(args, profile) if args.emulate else make_input(name, rest[0] if rest else None, profile)
@@ -97,7 +100,7 @@ def run(argv: list[str]) -> int:
     web = video = None
     try:
         if args.web:
-            web, video = _start_web(args, cockpit, session)
+            web, video = _start_web(args, web_cfg, cockpit, session)
         cockpit.take_control()
         if args.reset_scene is not None:
             reply = cockpit.reset_scene(None if args.reset_scene < 0 else args.reset_scene)
@@ -114,8 +117,8 @@ def run(argv: list[str]) -> int:
     finally:
         if web is not None:
             web.stop()
-        if video is not None:
-            video.close()
+        for receiver in video or ():
+            receiver.close()
         cockpit.close()
         session.close()
     log.info(
@@ -192,7 +195,8 @@ def _emulated_input(args, profile):
     return build.from_emulated(rig, profile)
 
 
-def _start_web(args, cockpit, session):
+def _start_web(args, web_cfg: WebConfig, cockpit, session):
+    """The page, its FPV receiver and its outside-view receiver; prints the page's address."""
     from homie_cockpit.web.server import WebCockpit, parse_host_port
 
     host, port = parse_host_port(args.web)
@@ -200,12 +204,15 @@ def _start_web(args, cockpit, session):
         from homie_common.video import VideoReceiver
     except ImportError:
         log.warning("homie_video is not installed: the page shows no video")
-        video = None
+        receivers = []
     else:
-        video = VideoReceiver(session, cockpit.cfg.robot, args.camera)
-    web = WebCockpit(cockpit, video, host, port)
+        # The outside view goes to the page as received: nothing here needs its pixels.
+        receivers = [VideoReceiver(session, cockpit.cfg.robot, args.camera),
+                     VideoReceiver(session, cockpit.cfg.robot, web_cfg.outside_camera, decode=False)]
+    web = WebCockpit(cockpit, *(receivers[:1] or [None]), host, port, web_cfg, *(receivers[1:] or [None]))
     web.start()
-    return web, video
+    print(f"homie-cockpit: operator page: {web.address}", file=sys.stderr, flush=True)
+    return web, receivers
 
 
 entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)

@@ -1,7 +1,8 @@
-"""`homie-cockpit lease status|acquire|release|transfer|engage|damp|reset`: the lease by hand.
+"""`homie-cockpit lease status|acquire|release|transfer|engage|damp|reset|standup`: the lease by hand.
 
-`reset` starts a simulated task scene's next episode (`--seed N` for a given layout); like
-release, transfer and engage it is the holder's, proven with the lease secret.
+`reset` starts a simulated task scene's next episode (`--seed N` for a given layout);
+`standup` stands a simulated robot up after a fall or an e-stop. Like release, transfer
+and engage they are the holder's, proven with the lease secret.
 
 `acquire` keeps the lease until Ctrl-C by sending packets with no VALID group (the robot
 keeps every target), which also keeps other cockpits off the robot; the others act once
@@ -29,12 +30,12 @@ from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal,
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-cockpit lease", description="Inspect or change a robot's lease.")
-    p.add_argument("op", choices=("status", "acquire", "release", "transfer", "engage", "damp", "reset"))
+    p.add_argument("op", choices=("status", "acquire", "release", "transfer", "engage", "damp", "reset", "standup"))
     p.add_argument("--robot", default="g1a")
     p.add_argument("--source-id", type=int, help="act as this source (release/transfer/engage/damp: the holder's id)")
     p.add_argument("--to", type=int, help="transfer: the source id to hand the lease to")
     p.add_argument("--secret", metavar="HEX",
-                   help="release/transfer/engage/reset: the lease secret `lease acquire` printed (the holder's proof)")
+                   help="release/transfer/engage/reset/standup: the lease secret `lease acquire` printed (the holder's proof)")
     p.add_argument("--seed", type=int, help="reset: the new episode's layout (default: the next seed)")
     p.add_argument("--name", default="lease-cli")
     p.add_argument("--wait", type=float, default=5.0, help="seconds to wait for the robot (default 5)")
@@ -46,12 +47,12 @@ def main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     try:
         check_id("robot", args.robot)
-        if args.op in ("release", "transfer", "engage", "damp", "reset") and args.source_id is None:
+        if args.op in ("release", "transfer", "engage", "damp", "reset", "standup") and args.source_id is None:
             raise ValueError(f"lease {args.op} needs --source-id (the holder's id)")
         if args.op == "transfer" and args.to is None:
             raise ValueError("lease transfer needs --to ID")
         secret = _secret(args.secret)
-        if args.op in ("release", "transfer", "engage", "reset") and secret is None:
+        if args.op in ("release", "transfer", "engage", "reset", "standup") and secret is None:
             raise ValueError(f"lease {args.op} needs --secret HEX: the one `homie-cockpit lease acquire` printed")
         zopts = ZenohOptions.from_args(args, default_connect=DEFAULT_ENDPOINT)
         shutdown = ShutdownSignal().install()

@@ -11,8 +11,9 @@ from homie_common.wire import unpack_map
 
 # docs/protocol.md's four v1 ops, plus two homie additions a v1 robot answers with ok=False:
 # `engage` (the holder leaves damping) and `damp` (the holder asks for damping).
-# "reset": a simulated task scene starts a new episode (the holder only; `seed` picks the layout)
-OPS = ("acquire", "release", "transfer", "status", "engage", "damp", "reset")
+# "reset": a simulated task scene starts a new episode (the holder only; `seed` picks the layout);
+# "standup": a simulated robot that fell (or lies limp after an e-stop) is stood up (the holder only).
+OPS = ("acquire", "release", "transfer", "status", "engage", "damp", "reset", "standup")
 MAX_SEED = 2**31 - 1
 # A name is shown to operators and echoed in every state message: 64 characters is a
 # person's or a program's name, and keeps a 4 MiB "name" from growing each state 1000-fold.

@@ -247,6 +247,20 @@ def check_state_map(m: dict) -> None:
         raise _bad(f"latency with samples lacks {', '.join(LATENCY_KEYS)}")
 
 
+# A simulated robot's `loop.rtf` (simulated seconds per wall second) below this is shown as a
+# warning: the world then moves visibly slower than the operator's hands and scripts.
+RTF_WARN_BELOW = 0.9
+
+
+def realtime_note(loop: dict) -> str:
+    """'sim 0.97x real time', with a warning below RTF_WARN_BELOW; '' for a real robot."""
+    rtf = loop.get("rtf")
+    if rtf is None:
+        return ""
+    slow = rtf < RTF_WARN_BELOW
+    return f"sim {rtf:.2f}x real time" + (" (SLOW: the machine cannot keep up)" if slow else "")
+
+
 def rejections(counters: dict) -> int:
     """Rejected packets that mean something is wrong: every reason summed, less the
     repeats (the copies a cockpit sends on purpose with --copies, counted as stale_seq)."""

@@ -105,6 +105,14 @@ class Driver:
         req = LeaseRequest("reset", self.cfg.source_id, self.cfg.name, secret=self.secret, seed=seed)
         return lease_request(self.session, self.keys, req, 3.0)
 
+    def stand_up(self) -> LeaseReply | None:
+        """A simulated robot that fell or lies limp: stood up, held a second by the harness,
+        then on its legs' policy in `hold`; the e-stop is cleared, as by `engage`."""
+        with self._lock:
+            self._estop = False
+        req = LeaseRequest("standup", self.cfg.source_id, self.cfg.name, secret=self.secret)
+        return lease_request(self.session, self.keys, req, 3.0)
+
     def engage(self) -> LeaseReply | None:
         """Leave damping (after an e-stop): the robot then runs the engage gate again."""
         with self._lock:

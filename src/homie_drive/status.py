@@ -10,7 +10,7 @@ from collections.abc import Callable
 import zenoh
 
 from homie_common.keys import RobotKeys
-from homie_common.state import RobotState, rejections
+from homie_common.state import RobotState, realtime_note, rejections
 
 
 class StateWatch:
@@ -61,10 +61,12 @@ def format_status(rate_hz: float, sent: int, state: RobotState | None, source_id
     rejected = rejections(c)
     if source_id is not None and state.lease_holder != source_id:
         me += f"(NOT the lease holder: {state.lease_holder}) "
+    sim = realtime_note(state.loop)
     return (
         f"{me}sending {rate_hz:6.1f} Hz ({sent} sent) | robot {state.mode} ({state.reason}) | {latency} | "
         f"accepted {c.get('accepted', 0)} rejected {rejected}"
         + (f" (+{c['repeats']} repeats)" if c.get("repeats") else "")
+        + (f" | {sim}" if sim else "")
     )
 
 

@@ -105,6 +105,10 @@ class Controller:
         self.reading = self.backend.read()
         return latest, counters
 
+    def lying(self) -> bool:
+        """The robot is tilted past the fall detector's limit (on the floor, most likely)."""
+        return gravity_xy(self.reading.imu_quat) > self.supervisor.cfg.fall_gravity_xy
+
     def restart(self, reason: str, now_ns: int) -> None:
         """After the backend's world was reset: targets, leg policy and mode start afresh."""
         self.reading = self.backend.read()

@@ -32,18 +32,21 @@ from homie_robot.controller import Controller
 from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
+from homie_robot.rtf import RealTimeFactor
 
 log = logging.getLogger("homie.robot")
 DAMP_PER_S = 20  # damp requests the robot answers per second, from everyone together
-RESET_WAIT_S = 2.0  # how long a reset request waits for the control loop to carry it out
+RESET_WAIT_S = 2.0  # how long a reset or stand-up request waits for the control loop to carry it out
+STANDUP_LIFT_S = 1.0  # simulated seconds the harness holds a robot that was stood up
 
 
 class PendingReset:
-    """A task scene's reset, asked for on a Zenoh thread and carried out by the control loop
-    (the only code that touches the backend); the asker waits for it."""
+    """A simulator-only request (a task scene's reset, a stand-up), asked for on a Zenoh
+    thread and carried out by the control loop (the only code that touches the backend);
+    the asker waits for it."""
 
-    def __init__(self, seed: int | None, source_id: int) -> None:
-        self.seed, self.source_id = seed, source_id
+    def __init__(self, op: str, seed: int | None, source_id: int) -> None:
+        self.op, self.seed, self.source_id = op, seed, source_id
         self.done = threading.Event()
         self.error: str | None = None
 
@@ -113,6 +116,7 @@ class RobotService:
             cfg.hand_max_vel, locomotion,
         )
         self._ticks = 0
+        self._rtf = RealTimeFactor() if hasattr(backend, "qpos") else None  # a simulator's only
         self._latency: dict[str, int] = {"n": 0}
         self._damp_budget = TokenBucket(DAMP_PER_S)
         self._reset: PendingReset | None = None
@@ -163,7 +167,7 @@ class RobotService:
         query.reply(query.key_expr, reply.to_bytes())
 
     def _handle_lease(self, req: LeaseRequest) -> LeaseReply:
-        if req.op == "reset":
+        if req.op in ("reset", "standup"):
             return self._handle_reset(req)
         if req.op in ("engage", "damp"):
             lease = self.lease
@@ -187,6 +191,11 @@ class RobotService:
             if not lease.proves_holder(req):
                 lease.counters.refused += 1
                 return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may engage (id and lease secret)")
+            if sup.mode == "damping" and self.controller.lying():
+                # Engaging would put a robot on the floor into hold, and the fall detector back in damping.
+                return LeaseReply(False, lease.holder, lease.epoch, "the robot is lying down: " + (
+                    "stand it up first (Stand up on the page, or `homie-cockpit lease standup`)"
+                    if hasattr(self.backend, "stand_up") else "stand it up by hand first (docs/g1.md, after a fall)"))
             ok = sup.request_engage()
             reason = None if ok else f"nothing to re-engage: mode is {sup.mode}"
             return LeaseReply(ok, lease.holder, lease.epoch, reason, lease.holder_name or None)
@@ -194,13 +203,17 @@ class RobotService:
 
     def _handle_reset(self, req: LeaseRequest) -> LeaseReply:
         lease = self.lease
-        if getattr(self.backend, "task_status", lambda: None)() is None:
+        if req.op == "reset" and getattr(self.backend, "task_status", lambda: None)() is None:
             return LeaseReply(False, lease.holder, lease.epoch,
                               "reset is for simulated task scenes (homie-robot --sim --scene pick-place or squat-pick)")
+        if req.op == "standup" and not hasattr(self.backend, "stand_up"):
+            return LeaseReply(False, lease.holder, lease.epoch,
+                              "standup is for the simulated robot; a real G1 is stood up by hand (docs/g1.md, after a fall)")
         if not lease.proves_holder(req):
             lease.counters.refused += 1
-            return LeaseReply(False, lease.holder, lease.epoch, "only the lease holder may reset the scene (id and lease secret)")
-        pending = PendingReset(req.seed, req.source_id)
+            what = "reset the scene" if req.op == "reset" else "stand the robot up"
+            return LeaseReply(False, lease.holder, lease.epoch, f"only the lease holder may {what} (id and lease secret)")
+        pending = PendingReset(req.op, req.seed, req.source_id)
         with self._reset_lock:
             self._reset = pending
         if not pending.done.wait(RESET_WAIT_S):
@@ -209,11 +222,15 @@ class RobotService:
 
     def _apply_reset(self, pending: PendingReset) -> None:
         try:
-            task = self.backend.reset_episode(pending.seed)
+            if pending.op == "standup":
+                self.backend.stand_up(STANDUP_LIFT_S)
+                why = f"stood up by source {pending.source_id}: harness for {STANDUP_LIFT_S:g} s, then the legs' policy"
+            else:
+                task = self.backend.reset_episode(pending.seed)
+                why = f"scene reset by source {pending.source_id}: episode {task.episode}, seed {task.seed}"
         except ValueError as exc:
             pending.error = str(exc)
         else:
-            why = f"scene reset by source {pending.source_id}: episode {task.episode}, seed {task.seed}"
             self.controller.restart(why, time.monotonic_ns())
             log.info(why)
         pending.done.set()
@@ -267,6 +284,11 @@ class RobotService:
             p = latest.packet
             echo = CommandEcho(p.seq, p.source_id, p.t_send_ns, latest.t_recv_ns, latest.t_validated_ns, latest.t_applied_ns)
         stats = self._loop.stats
+        loop = {"ticks": stats.ticks, "overruns": stats.overruns, "max_late_us": stats.max_late_ns // 1000,
+                "sim_time_ms": int(r.sim_time * 1000)}
+        rtf = self._rtf.update(time.monotonic(), r.sim_time) if self._rtf is not None else None
+        if rtf is not None:
+            loop["rtf"] = round(rtf, 3)
         state = RobotState(
             robot=self.cfg.robot,
             t_ns=now,
@@ -290,11 +312,6 @@ class RobotService:
             counters=counters,
             latency=self._latency,
             latency_samples_us=samples_us,
-            loop={
-                "ticks": stats.ticks,
-                "overruns": stats.overruns,
-                "max_late_us": stats.max_late_ns // 1000,
-                "sim_time_ms": int(r.sim_time * 1000),
-            },
+            loop=loop,
         )
         self._state_pub.put(state.to_bytes())

@@ -98,13 +98,24 @@ def gl_context_class():
     return GLContext
 
 
+@dataclass(frozen=True)
+class OutsideView:
+    """A camera beside the robot that follows its pelvis (MuJoCo's tracking camera): the
+    operator's view of the robot from outside, in simulation only."""
+
+    body: str  # the tracked body, with its robot's prefix in a shared world
+    distance: float = 3.2  # m
+    azimuth: float = 150.0  # degrees about world z; 180 looks along +x, at the robot's back
+    elevation: float = -18.0  # degrees, looking down
+
+
 class SimRenderer:
-    """Renders one qpos from the head camera into an offscreen buffer.
+    """Renders one qpos from the head camera (or `outside`) into an offscreen buffer.
 
     Create and use it on one thread: the GL context is current only there.
     """
 
-    def __init__(self, model: mujoco.MjModel, width: int, height: int) -> None:
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, outside: OutsideView | None = None) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
         self.width, self.height = width, height
@@ -119,8 +130,13 @@ class SimRenderer:
         self._opt = mujoco.MjvOption()
         self._pert = mujoco.MjvPerturb()
         self._cam = mujoco.MjvCamera()
-        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._cam.fixedcamid = model.camera(CAMERA_NAME).id
+        if outside is None:
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self._cam.fixedcamid = model.camera(CAMERA_NAME).id
+        else:
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            self._cam.trackbodyid = model.body(outside.body).id
+            self._cam.distance, self._cam.azimuth, self._cam.elevation = outside.distance, outside.azimuth, outside.elevation
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
 

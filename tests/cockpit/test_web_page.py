@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import http.server
 import os
 import re
 import shutil
+import threading
 import time
+from contextlib import contextmanager
 
 import cv2
 import numpy as np
@@ -62,19 +65,24 @@ def browser():
             b.close()
 
 
-def web_cockpit(tmp_path, port, script_text, name):
+TOKEN = "test-control-token"
+
+
+def web_cockpit(tmp_path, port, script_text, name, *extra):
     script = tmp_path / f"{name}.txt"
     script.write_text(script_text)
     web_port = free_port()
-    c = cockpit(port, tmp_path / f"{name}.log", "--input", "script", str(script), "--web", f"127.0.0.1:{web_port}")
+    c = cockpit(port, tmp_path / f"{name}.log", "--input", "script", str(script), "--web", f"127.0.0.1:{web_port}",
+                "--web-token", TOKEN, *extra)
     return c, web_port
 
 
-def open_page(browser, web_port):
-    page = browser.new_page()
+def open_page(browser, web_port, token=TOKEN, viewport=None):
+    """The page as the operator opens it: the address the cockpit printed, token in its fragment."""
+    page = browser.new_page(viewport=viewport) if viewport else browser.new_page()
     for _ in range(50):  # the cockpit takes a moment to start serving
         try:
-            page.goto(f"http://127.0.0.1:{web_port}/")
+            page.goto(f"http://127.0.0.1:{web_port}/" + (f"#token={token}" if token else ""))
             return page
         except sync_api.Error:
             time.sleep(scaled(0.2))
@@ -163,3 +171,122 @@ def test_no_video_is_shown_as_such(tmp_path, port, browser):
     finally:
         rec.close()
         r.stop()
+
+
+@contextmanager
+def other_site():
+    """Some other web site on this machine: a plain HTTP server with one page, on its own port."""
+    class Page(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 - the http.server API
+            body = b"<html><body>another site</body></html>"
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *_args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Page)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def estop_in_view(page) -> tuple[bool, str]:
+    """E-STOP wholly inside the window and the topmost element at its centre (not covered)."""
+    return page.evaluate("""() => {
+        const b = document.getElementById("estop").getBoundingClientRect();
+        const inside = b.top >= 0 && b.left >= 0 && b.bottom <= innerHeight && b.right <= innerWidth && b.width > 0;
+        const top = document.elementFromPoint(b.left + b.width / 2, b.top + b.height / 2);
+        return [inside && top && top.id === "estop", `${b.left},${b.top},${b.right},${b.bottom} in ${innerWidth}x${innerHeight}`];
+    }""")
+
+
+@pytest.mark.parametrize("size", [(1280, 720), (1366, 768)])
+def test_estop_outside_view_and_real_time_factor_are_in_view(stack, browser, tmp_path, size):
+    port, _ = stack
+    outside = Proc([console_script("homie-video"), "--robot", "g1a", "--source", "sim:outside", "--camera", "outside",
+                    "--size", "320x240", "--fps", "5", "--connect", f"tcp/127.0.0.1:{port}"], tmp_path / "outside.log")
+    c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n120\n", "view")
+    try:
+        page = open_page(browser, web_port, viewport={"width": size[0], "height": size[1]})
+        sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=ms(15))
+        ok, where = estop_in_view(page)
+        assert ok, f"E-STOP not in view at {size}: {where}"
+        page.evaluate("window.scrollTo(0, document.body.scrollHeight)")  # the side panel is taller than the window
+        ok, where = estop_in_view(page)
+        assert ok, f"E-STOP scrolled out of view at {size}: {where}"
+        # The simulated robot's real-time factor, and its condition in words, in the bar beside E-STOP.
+        sync_api.expect(page.locator("#rtf")).to_contain_text("x real time", timeout=ms(10))
+        sync_api.expect(page.locator("#condition")).to_contain_text("standing")
+        # The view from outside, rendered by a second homie-video from the same sim state.
+        sync_api.expect(page.locator("#outside")).to_be_visible(timeout=ms(30))
+        img = element_image(page, "#outsidevideo")
+        assert img.std() > 10, "the outside view is blank"
+    finally:
+        c.stop()
+        outside.stop()
+
+
+def test_a_foreign_origin_cannot_open_the_websocket(stack, browser, tmp_path):
+    port, _ = stack
+    c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n120\n", "origin")
+    try:
+        own = open_page(browser, web_port)
+        sync_api.expect(own.locator("#mode")).to_have_text("teleop", timeout=ms(15))
+        # Another site the operator has open scripts a websocket to the operator page, as the audit
+        # did: the browser sends that site's Origin. The site is a real server on another local
+        # port: Chromium stops a public site's request to 127.0.0.1 on its own (local network
+        # access), before this server could show that it refuses it too.
+        evil = browser.new_page()
+        with other_site() as evil_url:
+            evil.goto(evil_url)
+            outcome = evil.evaluate("""(url) => new Promise((done) => {
+                const ws = new WebSocket(url);
+                ws.onopen = () => { ws.send(JSON.stringify({action: "estop"})); done("open"); };
+                ws.onerror = () => done("error");
+                setTimeout(() => done("timeout"), 5000);
+            })""", f"ws://127.0.0.1:{web_port}/ws")
+        assert outcome == "error"
+        status = own.request.get(f"http://127.0.0.1:{web_port}/status.json").json()
+        assert status["page"]["refused_origins"] >= 1
+        assert status["robot"]["mode"] == "teleop"  # nothing the foreign page sent reached the robot
+    finally:
+        c.stop()
+
+
+def test_control_actions_need_the_token(stack, browser, tmp_path):
+    port, rec = stack
+    c, web_port = web_cockpit(tmp_path, port, "0 left_arm=0,0,0,0,0,0,0\n120\n", "token", "--source-id", "4321")
+    try:
+        for token in (None, "not-the-token"):
+            page = open_page(browser, web_port, token=token)
+            sync_api.expect(page.locator("#mode")).to_have_text("teleop", timeout=ms(15))
+            sync_api.expect(page.locator("#access")).to_contain_text("view only")
+            sync_api.expect(page.locator("#release")).to_be_disabled()
+            # A script on the page's own origin skips the disabled button: the server refuses it.
+            reply = page.evaluate("""() => new Promise((done) => {
+                const ws = new WebSocket(`ws://${location.host}/ws`);
+                ws.onopen = () => ws.send(JSON.stringify({action: "release"}));
+                ws.onmessage = (ev) => { const m = JSON.parse(ev.data); if (m.action === "release") done(m); };
+            })""")
+            assert not reply["ok"] and "no control token" in reply["reason"]
+            page.close()
+        status = browser.new_page().request.get(f"http://127.0.0.1:{web_port}/status.json").json()
+        assert status["page"]["refused_actions"] == 2
+        time.sleep(scaled(0.5))
+        assert rec.latest().lease_holder == 4321 and rec.latest().mode == "teleop"  # still the cockpit's
+        # With the token the same button works.
+        page = open_page(browser, web_port)
+        sync_api.expect(page.locator("#release")).to_be_enabled(timeout=ms(5))
+        page.click("#release")
+        sync_api.expect(page.locator("#result")).to_have_text("release: ok", timeout=ms(5))
+        assert rec.wait_for(lambda s: s.lease_holder is None, timeout=scaled(5))
+    finally:
+        c.stop()

@@ -3,14 +3,26 @@
 One websocket per page: the server pushes a JSON status ten times a second and every new
 video frame as a binary message (the JPEG as received, latest only: a slow browser
 skips frames, it never queues them); the page sends actions (take, release, engage,
-estop) that call the `Driver`. Static files only, no JavaScript build step.
+standup, estop) that call the `Driver`. Static files only, no JavaScript build step.
+
+Who may press the buttons: a websocket whose Origin is not this page's own is refused at
+the handshake (any other web page the operator has open could otherwise script one), and
+every control action but E-STOP needs the control token drawn at start. The token
+travels in the printed address's fragment (`/#token=...`), which a browser never sends to
+a server, and reaches this server once per websocket as its first message; it is never
+in a URL a log could keep. E-STOP needs no token, as the robot's `damp` needs no lease:
+anyone watching may stop the robot.
 """
 
 from __future__ import annotations
 
 import asyncio
+import hmac
+import ipaddress
 import json
 import logging
+import math
+import secrets
 import threading
 import time
 from importlib import resources
@@ -19,11 +31,14 @@ from typing import Any, Protocol
 from aiohttp import WSMsgType, web
 
 from homie_drive.driver import Driver
+from homie_cockpit.web.config import NO_TOKEN, RANDOM_TOKEN, WebConfig
 from homie_cockpit.web.shown import ShownLog
-from homie_common.state import rejections
+from homie_common.state import RTF_WARN_BELOW, realtime_note, rejections
 
 log = logging.getLogger("homie.cockpit.web")
 NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as if live
+LYING_GRAVITY_XY = 0.8  # the robot's own fall threshold: tilted past it, the robot lies on the floor
+CONTROL_ACTIONS = ("take", "release", "engage", "standup")  # the ones that need the token
 
 
 class FrameSource(Protocol):
@@ -41,6 +56,28 @@ def parse_host_port(text: str) -> tuple[str, int]:
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ValueError(f"--web needs HOST:PORT (e.g. 127.0.0.1:8080), got {text!r}")
     return host, int(port)
+
+
+def tilt(quat_wxyz) -> float:
+    """|xy| of gravity in the pelvis frame: 0 upright, 1 lying on its side or back."""
+    w, x, y, z = (float(v) for v in quat_wxyz) if len(quat_wxyz) == 4 else (1.0, 0.0, 0.0, 0.0)
+    return math.hypot(2 * (x * z - w * y), 2 * (y * z + w * x))
+
+
+def condition(s) -> str:
+    """The robot's own condition in words, as the operator needs it: can it be driven, and if not, what to do."""
+    lying = tilt(s.imu_quat) > LYING_GRAVITY_XY
+    if s.mode in ("damping", "fallen", "estop"):
+        return "lying on the floor: press Stand up (simulation) or stand it up by hand" if lying else \
+            "limp (damping): press Engage to drive again"
+    if lying:
+        return "lying on the floor"
+    if s.mode == "engage_blocked":
+        return "standing; engage refused: match the robot's arm pose"
+    h = s.loco[3] if len(s.loco) == 4 else float("nan")
+    moving = len(s.loco) == 4 and (abs(s.loco[0]) > 0.05 or abs(s.loco[1]) > 0.05 or abs(s.loco[2]) > 0.05)
+    posture = "squatting" if h < 0.65 else "standing"
+    return f"{posture}{', walking' if moving else ''} (pelvis {s.base_height:.2f} m)"
 
 
 def robot_status(cockpit: Driver) -> dict | None:
@@ -61,6 +98,10 @@ def robot_status(cockpit: Driver) -> dict | None:
         "rejected": rejections(c),
         "repeats": c.get("repeats", 0),
         "age_ms": (time.time_ns() - s.t_ns) / 1e6,
+        "condition": condition(s),
+        "rtf": s.loop.get("rtf"),
+        "rtf_slow": s.loop.get("rtf") is not None and s.loop["rtf"] < RTF_WARN_BELOW,
+        "realtime": realtime_note(s.loop),
     }
 
 
@@ -96,9 +137,25 @@ def video_status(video: FrameSource | None, shown: ShownLog | None = None) -> di
     }
 
 
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
 class WebCockpit:
-    def __init__(self, cockpit: Driver, video: FrameSource | None, host: str, port: int) -> None:
+    def __init__(self, cockpit: Driver, video: FrameSource | None, host: str, port: int,
+                 cfg: WebConfig | None = None, outside: FrameSource | None = None) -> None:
         self.cockpit, self.video, self.host, self.port = cockpit, video, host, port
+        self.cfg = cfg or WebConfig()
+        self.outside = outside
+        self.token: str | None = (None if self.cfg.token == NO_TOKEN else
+                                  secrets.token_urlsafe(16) if self.cfg.token == RANDOM_TOKEN else self.cfg.token)
+        self.refused_origins = 0
+        self.refused_actions = 0
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._started = threading.Event()
@@ -121,7 +178,33 @@ class WebCockpit:
         self._started.wait(10)
         if self._error is not None:
             raise RuntimeError(f"cannot serve the web page on {self.host}:{self.port}: {self._error}") from self._error
-        log.info("operator page on http://%s:%d/", self.host, self.port)
+        log.info("operator page on %s", self.address)
+        if not is_loopback(self.host):
+            log.warning("the operator page on %s:%d is reachable from the network: %s", self.host, self.port,
+                        "anyone who can reach it can drive the robot (--web-token none)" if self.token is None else
+                        "anyone with its address can drive the robot; prefer 127.0.0.1 with an SSH tunnel, or a "
+                        "reverse proxy that checks the lab's certificates (docs/operator-page.md)")
+        elif self.token is None:
+            log.warning("the operator page takes control actions without a token (--web-token none)")
+
+    @property
+    def address(self) -> str:
+        """What the operator opens: the control token rides in the fragment, never sent to a server."""
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/" + (f"#token={self.token}" if self.token else "")
+
+    def origin_ok(self, req: web.Request) -> bool:
+        """The websocket's Origin is this page's own (or one the operator named); no Origin: not a browser."""
+        origin = req.headers.get("Origin")
+        if origin is None:
+            return True
+        allowed = {f"http://{h}:{self.port}" for h in ("127.0.0.1", "localhost", "[::1]", self.host)}
+        allowed.update(self.cfg.origin_list)
+        if not is_loopback(self.host) and req.host:
+            # Bound to a network address: the page may be opened under any of the machine's names.
+            # The Host header is the browser's, so a rebinding page passes this; the token stops it.
+            allowed.add(f"http://{req.host}")
+        return origin in allowed
 
     def _serve(self) -> None:
         loop = asyncio.new_event_loop()
@@ -161,40 +244,56 @@ class WebCockpit:
             raise web.HTTPNotFound() from None
 
     def status(self) -> dict:
-        return {"cockpit": self.cockpit.snapshot(), "robot": robot_status(self.cockpit), "video": video_status(self.video, self.shown)}
+        return {"cockpit": self.cockpit.snapshot(), "robot": robot_status(self.cockpit),
+                "video": video_status(self.video, self.shown),
+                "outside": video_status(self.outside) if self.outside is not None else {"available": False},
+                "page": {"token_required": self.token is not None, "refused_origins": self.refused_origins,
+                         "refused_actions": self.refused_actions}}
 
     async def _status_json(self, _req: web.Request) -> web.Response:
         return web.json_response(self.status())
 
-    async def _ws(self, req: web.Request) -> web.WebSocketResponse:
+    async def _ws(self, req: web.Request) -> web.StreamResponse:
+        if not self.origin_ok(req):
+            self.refused_origins += 1
+            log.warning("refused a websocket from origin %r (not this page's)", req.headers.get("Origin"))
+            raise web.HTTPForbidden(text="this websocket accepts only the operator page's own origin\n")
         ws = web.WebSocketResponse(heartbeat=5.0)
         await ws.prepare(req)
         pusher = asyncio.create_task(self._push(ws))
+        authorized = [self.token is None]  # this socket showed the token (or none is needed)
         try:
             async for msg in ws:
                 if msg.type == WSMsgType.TEXT:
-                    await self._action(ws, msg.data)
+                    await self._action(ws, msg.data, authorized)
         finally:
             pusher.cancel()
         return ws
 
     async def _push(self, ws: web.WebSocketResponse) -> None:
-        last_seq, next_status = None, 0.0
+        last = {"head": None, "outside": None}
+        next_status = 0.0
         while not ws.closed:
             now = time.monotonic()
             if now >= next_status:
                 await ws.send_str(json.dumps({"type": "status", **self.status()}))
                 next_status = now + 0.1
-            f = self.video.latest() if self.video is not None else None
-            if f is not None and f.seq != last_seq and (time.time_ns() - f.t_decoded_ns) < NO_VIDEO_AFTER_S * 1e9:
-                last_seq = f.seq
+            for camera, source in (("head", self.video), ("outside", self.outside)):
+                f = source.latest() if source is not None else None
+                if f is None or f.seq == last[camera] or (time.time_ns() - f.t_decoded_ns) >= NO_VIDEO_AFTER_S * 1e9:
+                    continue
+                last[camera] = f.seq
                 # Which frame the next binary message is, so the page can say when it showed it.
-                await ws.send_str(json.dumps({"type": "frame", "seq": f.seq}))
+                await ws.send_str(json.dumps({"type": "frame", "seq": f.seq, "camera": camera}))
                 await ws.send_bytes(f.jpeg)
-                self.shown.pushed(f.seq, f.t_capture_ns, f.t_received_ns, time.time_ns())
+                if camera == "head":
+                    self.shown.pushed(f.seq, f.t_capture_ns, f.t_received_ns, time.time_ns())
             await asyncio.sleep(0.01)
 
-    async def _action(self, ws: web.WebSocketResponse, text: str) -> None:
+    async def _reply(self, ws: web.WebSocketResponse, action, ok: bool, reason: str | None) -> None:
+        await ws.send_str(json.dumps({"type": "result", "action": action, "ok": ok, "reason": reason}))
+
+    async def _action(self, ws: web.WebSocketResponse, text: str, authorized: list[bool]) -> None:
         try:
             msg = json.loads(text)
             action = msg.get("action")
@@ -203,15 +302,27 @@ class WebCockpit:
         if action == "shown":  # a report, not a control action: no reply
             self.shown.shown(msg.get("seq"), msg.get("t_shown_ms"))
             return
+        if action == "auth":
+            given = msg.get("token")
+            ok = self.token is None or (isinstance(given, str) and hmac.compare_digest(given.encode(), self.token.encode()))
+            authorized[0] = authorized[0] or ok
+            await self._reply(ws, action, ok, None if ok else "wrong control token")
+            return
         c = self.cockpit
         calls = {
             "take": lambda: c.take_control(wait_s=2.0),
             "release": c.release_control,
             "engage": c.engage,
+            "standup": c.stand_up,
             "estop": c.estop,
         }
         if action not in calls:
-            await ws.send_str(json.dumps({"type": "result", "action": action, "ok": False, "reason": "unknown action"}))
+            await self._reply(ws, action, False, "unknown action")
+            return
+        if action in CONTROL_ACTIONS and not authorized[0]:
+            self.refused_actions += 1
+            log.warning("web action %s refused: no control token", action)
+            await self._reply(ws, action, False, "no control token: open the address the cockpit printed (…/#token=…)")
             return
         try:
             reply = await asyncio.get_running_loop().run_in_executor(None, calls[action])
@@ -220,7 +331,7 @@ class WebCockpit:
         except Exception as exc:  # a refused lease is an answer for the operator, not a crash
             ok, reason = False, str(exc)
         log.info("web action %s: %s%s", action, "ok" if ok else "refused", f" ({reason})" if reason else "")
-        await ws.send_str(json.dumps({"type": "result", "action": action, "ok": ok, "reason": reason}))
+        await self._reply(ws, action, ok, reason)
 
 
 def _static_text(name: str) -> str:

@@ -74,6 +74,11 @@ class RobotBinding:
         self.free_vadr = int(m.jnt_dofadr[j]) if free else None
         self.home_quat = np.array(yaw_quat(placement.yaw))
         self.anchor = np.array([placement.x, placement.y, profile.standing_pelvis_height])
+        # A stand-up (`stand_up`): physics steps left of the harness holding the robot where it
+        # was stood up, whether or not the always-on harness is in use.
+        self.lift_steps = 0
+        self.lifted = False  # the harness's force of a stand-up is in xfrc_applied
+        self.lift_anchor, self.lift_quat = self.anchor.copy(), self.home_quat.copy()
 
     def place(self, data: mujoco.MjData) -> None:
         """Default pose, standing just above the floor at the placement, at rest."""
@@ -85,6 +90,25 @@ class RobotBinding:
             data.qpos[a + 3:a + 7] = self.home_quat
             data.qvel[v:v + 6] = 0.0
 
+    def stand_up(self, data: mujoco.MjData, lift_steps: int, where: str = "here") -> None:
+        """Back on its feet in the default pose, at rest, held by the harness for `lift_steps`
+        physics steps: where it lay, facing where it faced ("here"), or at its placement."""
+        a = self.free_qadr
+        if a is None or where == "placement":
+            self.place(data)
+            self.lift_anchor, self.lift_quat = self.anchor.copy(), self.home_quat.copy()
+        else:
+            w, x, y, z = data.qpos[a + 3:a + 7]
+            heading = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+            self.lift_anchor = np.array([data.qpos[a], data.qpos[a + 1], self.profile.standing_pelvis_height])
+            self.lift_quat = np.array(yaw_quat(heading))
+            data.qpos[self.qadr] = self.profile.default_pose
+            data.qvel[self.vadr] = 0.0
+            data.qpos[a:a + 3] = self.lift_anchor + (0.0, 0.0, 0.03)
+            data.qpos[a + 3:a + 7] = self.lift_quat
+            data.qvel[self.free_vadr:self.free_vadr + 6] = 0.0
+        self.lift_steps = lift_steps
+
     def set_targets(self, model: mujoco.MjModel, data: mujoco.MjData, q_target: np.ndarray, kp: np.ndarray,
                     kd: np.ndarray) -> None:
         a = self.act
@@ -93,17 +117,29 @@ class RobotBinding:
         model.actuator_biasprm[a, 2] = -kd
         data.ctrl[a] = q_target
 
-    def apply_harness(self, data: mujoco.MjData, c: HarnessConfig) -> None:
+    def apply_harness(self, data: mujoco.MjData, c: HarnessConfig, always: bool = True) -> None:
+        """The harness's force and torque for the next physics step: always (`always`), or
+        while a stand-up still holds the robot; the step after that ends, none."""
         a, v, b = self.free_qadr, self.free_vadr, self.pelvis
         if a is None:
             return
+        lifting = self.lift_steps > 0
+        if lifting:
+            self.lift_steps -= 1
+        elif not always:
+            if self.lifted:  # the stand-up is over: its force goes, nothing else's
+                data.xfrc_applied[b] = 0.0
+            self.lifted = False
+            return
+        self.lifted = lifting
+        anchor, upright = (self.lift_anchor, self.lift_quat) if lifting else (self.anchor, self.home_quat)
         rel, inv = np.zeros(4), np.zeros(4)
-        mujoco.mju_negQuat(inv, self.home_quat)
+        mujoco.mju_negQuat(inv, upright)
         mujoco.mju_mulQuat(rel, inv, data.qpos[a + 3:a + 7])
         err = np.zeros(3)
         mujoco.mju_quat2Vel(err, rel, 1.0)  # rotation vector away from standing upright at the placement
         rot = data.xmat[b].reshape(3, 3)
-        force = c.stiffness * (self.anchor - data.xpos[b]) - c.damping * data.qvel[v:v + 3]
+        force = c.stiffness * (anchor - data.xpos[b]) - c.damping * data.qvel[v:v + 3]
         torque_local = -c.rot_stiffness * err - c.rot_damping * data.qvel[v + 3:v + 6]  # free joint: body frame
         data.xfrc_applied[b, 0:3] = force
         data.xfrc_applied[b, 3:6] = rot @ torque_local
@@ -126,12 +162,13 @@ class RobotBinding:
 
 
 def advance(model: mujoco.MjModel, data: mujoco.MjData, robots: list[RobotBinding], dt: float,
-            harness: HarnessConfig | None) -> None:
-    """`dt` of physics, each robot's harness (when given) re-applied before every step."""
+            harness: HarnessConfig, always: bool) -> None:
+    """`dt` of physics, each robot's harness re-applied before every step: always (`always`),
+    else only while a stand-up holds that robot."""
     for _ in range(max(1, int(round(dt / model.opt.timestep)))):
-        if harness is not None:
-            for r in robots:
-                r.apply_harness(data, harness)
+        for r in robots:
+            if always or r.lift_steps or r.lifted:
+                r.apply_harness(data, harness, always)
         mujoco.mj_step(model, data)
 
 
@@ -158,7 +195,14 @@ class MujocoBackend:
         self.robot.set_targets(self.model, self.data, q_target, kp, kd)
 
     def step(self, dt: float) -> None:
-        advance(self.model, self.data, [self.robot], dt, self.harness_cfg if self.harness else None)
+        advance(self.model, self.data, [self.robot], dt, self.harness_cfg, self.harness)
+
+    def stand_up(self, lift_s: float) -> None:
+        """Up on its feet where it lay (at its placement when the harness is always on), the
+        harness holding it for `lift_s` of simulated time, then whatever holds it now."""
+        self.robot.stand_up(self.data, int(round(lift_s / self.model.opt.timestep)),
+                            "placement" if self.harness else "here")
+        mujoco.mj_forward(self.model, self.data)
 
     def read(self) -> BackendReading:
         return self.robot.read(self.data)

@@ -86,8 +86,7 @@ class SharedWorld:
     def _advance(self) -> None:
         """Run by the last robot to arrive: one control period of physics for everyone."""
         with self._lock:
-            advance(self.model, self.data, list(self.bindings.values()), self._dt,
-                    self.harness_cfg if self.harness else None)
+            advance(self.model, self.data, list(self.bindings.values()), self._dt, self.harness_cfg, self.harness)
             if self.judge is not None:
                 self.status = self.judge.update(self.model, self.data)
         self.advances += 1
@@ -109,6 +108,13 @@ class SharedWorld:
                 f"shared world {self.scene.name!r}: not every robot stepped within {self.stall_timeout_s:g} s "
                 f"(robots: {', '.join(self.robots)})"
             ) from None
+
+    def stand_up(self, robot: str, lift_s: float) -> None:
+        """One robot back on its feet (see `RobotBinding.stand_up`); the props stay where they are."""
+        with self._lock:
+            self.bindings[robot].stand_up(self.data, int(round(lift_s / self.model.opt.timestep)),
+                                          "placement" if self.harness else "here")
+            mujoco.mj_forward(self.model, self.data)
 
     def set_targets(self, robot: str, q: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
         with self._lock:
@@ -152,6 +158,9 @@ class WorldRobotView:
 
     def step(self, dt: float) -> None:
         self.world.step(dt)
+
+    def stand_up(self, lift_s: float) -> None:
+        self.world.stand_up(self.robot, lift_s)
 
     def read(self) -> BackendReading:
         return self.world.read(self.robot)

@@ -25,7 +25,7 @@ def _sim(arg: str | None, ctx: SourceContext) -> CameraSource:
 
     if ctx.session is None:
         raise SourceError("the sim source needs a Zenoh session to receive the robot's sim state")
-    return SimCameraSource(ctx.session, ctx.robot, ctx.width, ctx.height)
+    return SimCameraSource(ctx.session, ctx.robot, ctx.width, ctx.height, view=arg or "head")
 
 
 def _v4l2(arg: str | None, ctx: SourceContext) -> CameraSource:

@@ -1,4 +1,5 @@
-"""The G1 head camera, rendered from the simulator state the robot publishes.
+"""The G1 head camera (or a view of the robot from outside), rendered from the simulator
+state the robot publishes.
 
 `homie-robot --sim` publishes its full qpos on `homie/<robot>/sim/state` at 50 Hz; this
 source keeps only the newest message (RingChannel(1)) and renders it with MuJoCo from a
@@ -6,7 +7,9 @@ camera added where the G1's head camera sits. It renders only when a state newer
 the last frame has arrived, so a robot that stops publishing stops the video instead of
 repeating a stale image under fresh timestamps.
 
-The renderer itself (`homie_sim.render`) is shared with `homie-robot rehearse`.
+`--source sim:outside` renders a camera beside the robot that follows it instead (publish
+it as `--camera outside`: the operator page shows it beside the FPV). The renderer itself
+(`homie_sim.render`) is shared with `homie-robot rehearse`.
 """
 
 from __future__ import annotations
@@ -23,18 +26,24 @@ import zenoh  # noqa: E402
 from homie_common.keys import RobotKeys  # noqa: E402
 from homie_common.profiles import load_profile  # noqa: E402
 from homie_common.state import SimWorld, unpack_sim_state  # noqa: E402
-from homie_sim.render import RenderError, SimRenderer, build_model  # noqa: E402
+from homie_sim.render import OutsideView, RenderError, SimRenderer, build_model  # noqa: E402
+from homie_sim.scene import prefix  # noqa: E402
 from homie_video.sources.base import Frame, SourceError  # noqa: E402
 
 log = logging.getLogger("homie.video")
 SILENCE_S = 3.0  # no usable sim state this long: say so once
+VIEWS = ("head", "outside")
 
 
 class SimCameraSource:
     name = "sim"
     continuous = False  # renders on demand from the newest state: nothing goes stale unread
 
-    def __init__(self, session: zenoh.Session, robot: str, width: int, height: int, profile: str = "g1") -> None:
+    def __init__(self, session: zenoh.Session, robot: str, width: int, height: int, profile: str = "g1",
+                 view: str = "head") -> None:
+        if view not in VIEWS:
+            raise SourceError(f"--source sim:{view}: no such view (sim, sim:head or sim:outside)")
+        self.view = view
         self.session = session
         self.robot = robot
         self.key = RobotKeys(robot).sim_state
@@ -64,14 +73,18 @@ class SimCameraSource:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        outside = None
+        if self.view == "outside":
+            outside = OutsideView((prefix(self.robot) if world is not None else "") + self.profile.pelvis_body)
         try:
-            self._renderer = SimRenderer(model, self.width, self.height)
+            self._renderer = SimRenderer(model, self.width, self.height, outside)
         except Exception as exc:  # no EGL, no display: say which backend was tried
             gl = os.environ.get("MUJOCO_GL")
             raise SourceError(f"cannot render headless with MUJOCO_GL={gl}: {exc}") from exc
         self._world = world
         if world is not None:
-            log.info("rendering %s's head camera in the shared world %s (%s)", self.robot, world.scene, ", ".join(world.robots))
+            log.info("rendering %s's %s view in the shared world %s (%s)", self.robot, self.view, world.scene,
+                     ", ".join(world.robots))
 
     def _newest_state(self) -> tuple[int, np.ndarray] | None:
         sample = None

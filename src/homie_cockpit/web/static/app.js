@@ -4,8 +4,22 @@ const $ = (id) => document.getElementById(id);
 let ws = null;
 let lastFrameAt = 0;
 let frameUrl = null;
-let nextFrameSeq = null;  // the server names each frame just before sending it
+let nextFrame = null;  // the server names each frame (seq, camera) just before sending it
+let outsideUrl = null, outsideAt = 0;
 const NO_VIDEO_MS = 1000;
+const CONTROLS = ["take", "release", "engage", "standup"];  // need the control token; E-STOP does not
+
+// The control token comes in the address the cockpit printed (#token=...): a fragment is
+// never sent to a server. Kept for this tab only, and taken out of the address bar.
+const token = (() => {
+  const m = location.hash.match(/token=([^&]+)/);
+  if (m) {
+    sessionStorage.setItem("homie-token", decodeURIComponent(m[1]));
+    history.replaceState(null, "", location.pathname);
+  }
+  return sessionStorage.getItem("homie-token");
+})();
+let authorized = false;
 
 function fmt(v, digits = 2, unit = "") {
   return v === null || v === undefined ? "-" : `${Number(v).toFixed(digits)}${unit}`;
@@ -14,10 +28,17 @@ function fmt(v, digits = 2, unit = "") {
 function showStatus(s) {
   const r = s.robot, c = s.cockpit, v = s.video;
   const mode = $("mode");
+  const viewOnly = s.page.token_required && !authorized;
+  $("access").textContent = viewOnly ? (token ? "view only: the control token was refused" :
+    "view only: open the address the cockpit printed (…/#token=…) to drive; E-STOP works") : "";
+  for (const a of CONTROLS) $(a).disabled = viewOnly;
   if (r) {
     mode.textContent = r.mode;
     mode.className = `mode ${r.mode}`;
     $("reason").textContent = r.reason || "";
+    $("condition").textContent = r.condition || "";
+    $("rtf").textContent = r.realtime || "";
+    $("rtf").className = r.rtf_slow ? "slow" : "";
     const mine = r.lease_holder === c.source_id;
     $("lease").textContent = r.lease_holder === null ? "free" :
       `${r.lease_name || "source"} (${r.lease_holder})${mine ? " — you" : ""}, epoch ${r.lease_epoch}`;
@@ -27,6 +48,8 @@ function showStatus(s) {
     mode.textContent = "no robot";
     mode.className = "mode damping";
     $("reason").textContent = "no state from the robot";
+    $("condition").textContent = "";
+    $("rtf").textContent = "";
   }
   $("me").textContent = `source ${c.source_id}, ${c.holding ? "holding" : "not holding"}${c.estop ? ", E-STOP" : ""}`;
   $("command").textContent = c.loco ? `vx ${fmt(c.loco[0])} m/s, yaw ${fmt(c.loco[2])} rad/s, h ${fmt(c.loco[3])} m` : "-";
@@ -72,6 +95,15 @@ function reportShown(seq) {
   });
 }
 
+function showOutside(blob) {
+  const url = URL.createObjectURL(blob);
+  const img = $("outsidevideo");
+  img.onload = () => { if (outsideUrl) URL.revokeObjectURL(outsideUrl); outsideUrl = url; };
+  img.src = url;
+  $("outside").hidden = false;
+  outsideAt = performance.now();
+}
+
 function showFrame(blob, seq) {
   const url = URL.createObjectURL(blob);
   const img = $("video");
@@ -83,17 +115,21 @@ function showFrame(blob, seq) {
 }
 
 function connect() {
-  ws = new WebSocket(`ws://${location.host}/ws`);
+  ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
   ws.binaryType = "blob";
+  authorized = false;
+  ws.onopen = () => { if (token) ws.send(JSON.stringify({ action: "auth", token })); };
   ws.onmessage = (ev) => {
     if (typeof ev.data === "string") {
       const msg = JSON.parse(ev.data);
       if (msg.type === "status") showStatus(msg);
-      else if (msg.type === "frame") nextFrameSeq = msg.seq;
+      else if (msg.type === "frame") nextFrame = msg;
+      else if (msg.type === "result" && msg.action === "auth") authorized = msg.ok;
       else if (msg.type === "result") $("result").textContent = `${msg.action}: ${msg.ok ? "ok" : "refused"}${msg.reason ? " — " + msg.reason : ""}`;
     } else {
-      showFrame(ev.data, nextFrameSeq);
-      nextFrameSeq = null;
+      if (nextFrame && nextFrame.camera === "outside") showOutside(ev.data);
+      else showFrame(ev.data, nextFrame ? nextFrame.seq : null);
+      nextFrame = null;
     }
   };
   ws.onclose = () => {
@@ -105,9 +141,12 @@ function connect() {
 }
 
 // A frozen last frame is never shown as if live.
-setInterval(() => { if (performance.now() - lastFrameAt > NO_VIDEO_MS) setNoVideo("No video"); }, 200);
+setInterval(() => {
+  if (performance.now() - lastFrameAt > NO_VIDEO_MS) setNoVideo("No video");
+  if (performance.now() - outsideAt > NO_VIDEO_MS) $("outside").hidden = true;
+}, 200);
 
-for (const action of ["take", "release", "engage", "estop"]) {
+for (const action of [...CONTROLS, "estop"]) {
   $(action).addEventListener("click", () => ws && ws.readyState === 1 && ws.send(JSON.stringify({ action })));
 }
 connect();
