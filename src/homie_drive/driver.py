@@ -183,11 +183,31 @@ class Driver:
         )
 
     def _recover_lease(self, state) -> None:
-        """A link gap longer than the robot's lease silence ends our lease: take it back if it is free.
+        """Follow the lease as the robot reports it, with a policy's manners (an operator's too):
+
+        - someone else holds it now (an operator took over from a policy, a transfer): stop
+          sending, and never take it back by ourselves;
+        - it lapsed from us and nobody held it since (a link gap longer than the robot's lease
+          silence: the epoch moved by exactly one): take it back if it is free;
+        - it was handed to us (`transfer --to` our id, the epoch moved): take it up.
 
         The robot then runs its engage gate, so nothing moves unless our pose matches.
         """
-        if not self.holding or state is None or state.lease_epoch == self.builder.epoch or state.lease_holder is not None:
+        if state is None:
+            return
+        ahead = (state.lease_epoch - self.builder.epoch) % 65536  # epochs since ours, modulo the u16
+        if ahead == 0 or ahead > 32768:  # ours, or a state published before our acquire was granted
+            return
+        me = self.cfg.source_id
+        if self.holding and state.lease_holder is not None and state.lease_holder != me:
+            with self._lock:
+                self.holding = False
+            log.warning("lease taken by %s (source %d, epoch %d): not sending; it is not taken back",
+                        state.lease_name or "another source", state.lease_holder, state.lease_epoch)
+            return
+        lapsed = self.holding and state.lease_holder is None and ahead == 1
+        handed = not self.holding and state.lease_holder == me
+        if not (lapsed or handed):
             return
         now = time.monotonic()
         if now < self._next_reacquire or not self._reacquiring.acquire(blocking=False):
@@ -196,10 +216,11 @@ class Driver:
 
         def retake() -> None:
             try:
-                log.warning("lease lost (epoch %d now %d): taking it back", self.builder.epoch, state.lease_epoch)
+                log.warning("lease %s (epoch %d now %d): taking it %s", "lapsed" if lapsed else "handed to us",
+                            self.builder.epoch, state.lease_epoch, "back" if lapsed else "up")
                 self.take_control(wait_s=1.0)
             except LeaseError as exc:
-                log.warning("could not take the lease back: %s", exc)
+                log.warning("could not take the lease: %s", exc)
             finally:
                 self._reacquiring.release()
 

@@ -77,13 +77,13 @@ def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path,
         assert near is not None, f"π_auto got within {closest:.3f} rad of the demonstrated pose"
 
         # An operator takes over while the policy is still sending: from then on the robot
-        # takes nothing from the policy and goes where the operator says.
+        # takes nothing from the policy and goes where the operator says; the policy, seeing
+        # another holder, stops sending.
         script = tmp_path / "operator.txt"
         script.write_text(f"0 {rec.arm_pose()}\n2.0 left_arm={ZERO} right_arm={ZERO}\n8.0\n")
         op = cockpit(port, tmp_path / "operator.log", "--input", "script", str(script), "--source-id", str(OPERATOR))
         took = rec.wait_for(lambda s: s.lease_holder == OPERATOR and not s.lease_auto, timeout=20)
         assert took is not None, op.output()
-        before = took.counters["rejected"]["not_owner"]
         home = rec.wait_for(lambda s: s.lease_holder == OPERATOR and np.abs(arms(s, rec)).max() < 0.15, timeout=20)
         assert home is not None, "the robot did not follow the operator to rest"
         time.sleep(scaled(0.5))
@@ -93,9 +93,21 @@ def test_recorded_demonstrations_train_a_policy_that_reaches_by_itself(tmp_path,
         # a state may still echo the policy's last packet, but none accepted after the takeover
         late = [s.cmd for s in after if s.cmd is not None and s.cmd.source_id != OPERATOR and s.cmd.t_recv_ns >= took.t_ns]
         assert not late, late[:3]
-        assert after[-1].counters["rejected"]["not_owner"] > before  # the policy kept sending, refused
-        assert pol.p.poll() is None, "the policy stopped instead of being refused"
+        # The policy's packets already on their way when it saw the takeover are refused; then none
+        # come (50 Hz: a second of sending on would be 50 more).
+        refused_then = rec.latest().counters["rejected"]["not_owner"]
+        time.sleep(scaled(1.0))
+        assert rec.latest().counters["rejected"]["not_owner"] == refused_then, "the policy kept sending"
+        assert refused_then - took.counters["rejected"]["not_owner"] < 25
+        assert pol.p.poll() is None, "the policy stopped instead of standing by"
+        # The operator's script ends and its cockpit releases the lease: the policy does not take it back.
         assert op.wait(timeout=40) == 0, op.output()
+        freed = rec.wait_for(lambda s: s.lease_holder is None, timeout=5)
+        assert freed is not None
+        time.sleep(scaled(2.0))
+        assert all(s.lease_holder != POLICY for s in rec.snapshot() if s.t_ns >= freed.t_ns), "the policy took it back"
+        assert rec.latest().counters["rejected"]["not_owner"] == refused_then
+        assert pol.p.poll() is None
         pol.stop()
     finally:
         video.stop()

@@ -24,7 +24,7 @@ class WebConfig:
         "(homie-video --source sim:outside --camera outside)", flag="--outside-camera", metavar="ID"))
 
     def __post_init__(self) -> None:
-        if self.token != NO_TOKEN and len(self.token) < 8:
+        if self.token not in (NO_TOKEN, RANDOM_TOKEN) and len(self.token) < 8:
             raise ValueError("--web-token must be at least 8 characters (or 'random', or 'none')")
         for origin in self.origin_list:
             if not origin.startswith(("http://", "https://")) or origin.endswith("/"):
