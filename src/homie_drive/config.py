@@ -19,7 +19,10 @@ class DriveConfig:
     rate_hz: float = field(default=250.0, metadata=opt("packets per second", flag="--rate", unit="Hz"))
     source_id: int = field(default_factory=random_source_id, metadata=opt("this source's id, 0..65535", metavar="ID"))
     name: str = field(default="cockpit", metadata=opt("name shown to other operators"))
-    lease_wait_s: float = field(default=10.0, metadata=opt("how long to wait for the robot", flag="--lease-wait", unit="s"))
+    # A simulated robot on a loaded machine took 31-64 s to publish its first state: by default
+    # a cockpit waits for as long as the operator does (a status line says what for; Ctrl-C ends it).
+    lease_wait_s: float = field(default=0.0, metadata=opt(
+        "how long to wait for the robot, 0 = until Ctrl-C", flag="--lease-wait", unit="s"))
     rt_priority: int = field(default=10, metadata=opt("SCHED_FIFO priority of the sender and Zenoh threads, 0 = off"))
     auto: bool = field(default=False, metadata=opt(
         "send as an autonomous source (SOURCE_AUTO), as a policy does; an operator may take over"))
@@ -37,6 +40,8 @@ class DriveConfig:
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= 2000:
             raise ValueError(f"--rate must be in (0, 2000] Hz, got {self.rate_hz}")
+        if self.lease_wait_s < 0:
+            raise ValueError(f"--lease-wait must be >= 0 s (0: until Ctrl-C), got {self.lease_wait_s:g}")
         if not 1 <= self.copies <= 4:
             raise ValueError(f"--copies must be 1 to 4, got {self.copies}")
         if not 0 <= self.source_id <= 0xFFFF:

@@ -83,6 +83,7 @@ class Driver:
             self.session, self.keys, self.cfg.source_id, self.cfg.name,
             self.cfg.lease_wait_s if wait_s is None else wait_s, self.shutdown.event,
             auto=self.cfg.auto, queue=self.cfg.queue_for_lease, secret=self.secret,
+            on_wait=self._waiting if wait_s is None else None,
         )
         with self._lock:
             self.builder.epoch, self.holding, self._estop = reply.epoch, True, False
@@ -90,6 +91,12 @@ class Driver:
             self.builder.key = self.secret
         log.info("lease acquired on %s: source %d, epoch %d", self.cfg.robot, self.cfg.source_id, reply.epoch)
         return reply
+
+    def _waiting(self, text: str) -> None:
+        if self.status is not None:
+            self.status.show(text, force=True)
+        else:
+            log.info("%s", text)
 
     def release_control(self) -> LeaseReply | None:
         with self._lock:

@@ -137,3 +137,44 @@ def test_a_recorder_that_never_sees_a_robot_says_so_and_fails(tmp_path):
         assert "no state from robot 'g1a' arrived" in rec.output()
     finally:
         rec.stop()
+
+
+def test_no_demonstration_disappears_silently_and_a_late_camera_delays_the_episode(tmp_path, port):
+    """The audit's case: the camera late to start. A stretch driven with no camera at all is
+    reported as not recorded; one whose camera starts midway becomes an episode that starts
+    with the camera; every skipped tick is counted by its reason."""
+    out, report = tmp_path / "dataset", tmp_path / "r.json"
+    r = robot(port, tmp_path / "robot.log")
+    states = StateRecorder(port)
+    video = None
+    try:
+        states.wait_ready(r)
+        rec = recorder(port, out, tmp_path / "record.log", "--episodes", "1", "--json", str(report))
+        time.sleep(scaled(1.0))
+        drive(port, tmp_path, states, "a")  # no homie-video yet
+        deadline = time.monotonic() + scaled(3.0)  # the stretch ends when the robot's hold reaches the recorder
+        while "was NOT recorded" not in rec.output() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert "was NOT recorded: no camera frame yet" in rec.output() and saved(out) == 0, rec.output()
+        c = cockpit(port, tmp_path / "cockpit-b.log", "--input", "script",
+                    str(script(tmp_path, states.arm_pose(), "b", seconds=9)))
+        assert states.wait_for(lambda s: s.mode == "teleop", timeout=20), c.output()
+        driven_from = time.monotonic()
+        time.sleep(3.0)  # driving, still no camera
+        video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
+                     tmp_path / "video.log")
+        assert c.wait(timeout=40) == 0, c.output()
+        driven_s = time.monotonic() - driven_from
+        assert rec.wait(timeout=20) == 0, rec.output()
+        stats = json.loads(report.read_text())
+        assert stats["unrecorded_stretches"] == 1 and stats["saved_episodes"] == 1
+        assert stats["skipped"]["no_image"] >= 20  # the first stretch, then 3 s of the second
+        assert stats["skipped_stale"] == sum(stats["skipped"].values())
+        n = len(pq.read_table(out / "data/chunk-000/file-000.parquet").to_pydict()["index"])
+        assert 5 <= n < (driven_s - 2.5) * 10, (n, driven_s)  # from the camera's first frame, not the stretch's start
+        assert "driving, but not recording: no camera frame yet" in rec.output()
+    finally:
+        if video is not None:
+            video.stop()
+        states.close()
+        r.stop()

@@ -71,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
         if recorder is not None:
             recorder.close()
         session.close()
+    skipped = ", ".join(f"{k} {v}" for k, v in stats.skipped.items() if v) or "none"
+    logging.getLogger("homie.record").info(
+        "saved %d episodes (%d frames); driving ticks not recorded: %s; episodes dropped as too short %d, cut at gaps "
+        "%d; driven stretches not recorded at all %d", stats.saved_episodes, stats.saved_frames, skipped,
+        stats.dropped_short, stats.cut_at_gaps, stats.unrecorded_stretches)
     if args.json:
         args.json.write_text(json.dumps({**asdict(stats), "total_episodes": len(recorder.writer.episodes)},
                                               indent=2))

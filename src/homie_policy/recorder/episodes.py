@@ -63,6 +63,7 @@ class Segmenter:
         self._idle_since: float | None = None
         self.dropped_short = 0
         self.cut_at_gaps = 0
+        self.last_dropped: int | None = None  # frames of the newest episode dropped as too short
 
     def tick(self, now: float, driving: bool, frame: tuple[dict, dict] | None) -> Episode | None:
         if driving and frame is not None:
@@ -93,7 +94,9 @@ class Segmenter:
     def _close(self) -> Episode | None:
         buf, self.current, self._idle_since = self.current, None, None
         if buf is None or len(buf) < self.cfg.min_frames:
-            self.dropped_short += buf is not None
+            if buf is not None:
+                self.dropped_short += 1
+                self.last_dropped = len(buf)
             return None
         return buf.finish()
 

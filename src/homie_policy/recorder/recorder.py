@@ -20,6 +20,13 @@ from homie_policy.recorder.live import LatestCommands, LatestStates, LatestTask
 from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.record")
+REPORT_EVERY_S = 2.0  # while driving goes unrecorded, say why this often
+# Why a tick while driving stored no frame (RecorderStats.skipped), in the words the log uses.
+SKIP_REASONS = {
+    "no_command": "no fresh command packet from the lease holder",
+    "no_image": "no camera frame yet (is homie-video running for this camera?)",
+    "stale_image": "the camera's newest frame is too old",
+}
 
 
 @dataclass(frozen=True)
@@ -44,7 +51,10 @@ class RecorderStats:
     ticks: int = 0
     frames: int = 0
     skipped_stale: int = 0  # driving, but state, command or image was missing or old
+    skipped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(SKIP_REASONS, 0))  # the same, by reason
     cut_at_gaps: int = 0  # episodes cut where frames were missing (episodes.py)
+    dropped_short: int = 0  # episodes shorter than --min-frames, not saved
+    unrecorded_stretches: int = 0  # stretches of driving in which not one frame could be stored
     saved_episodes: int = 0
     saved_frames: int = 0
     robot_seen: bool = False  # a fresh state from the robot arrived at least once
@@ -69,6 +79,8 @@ class Recorder:
         self.video = VideoReceiver(session, cfg.robot, cfg.camera)
         self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
+        self._stretch: dict | None = None  # the driving stretch in progress: its start, ticks, frames, skip reasons
+        self._next_report = 0.0
 
     def _snapshot(self, now: float) -> tuple[bool, tuple[dict, dict] | None]:
         """(driving, frame or None): what one tick sees."""
@@ -84,9 +96,13 @@ class Recorder:
         cmd = self.commands.of(state.lease_holder)
         img = self.video.latest()
         img_age = time.time_ns() - img.t_received_ns if img is not None else None
-        if cmd is None or now - cmd.t_mono > self.cfg.fresh_s or img is None or img.image is None \
-                or img_age > self.cfg.frame_fresh_s * 1e9:
+        why = ("no_command" if cmd is None or now - cmd.t_mono > self.cfg.fresh_s else
+               "no_image" if img is None or img.image is None else
+               "stale_image" if img_age > self.cfg.frame_fresh_s * 1e9 else None)
+        if why is not None:
             self.stats.skipped_stale += 1
+            self.stats.skipped[why] += 1
+            self._skipped(now, why)
             return True, None
         # The JPEG as sent (the receiver decoded it once, so it is known good); the writer
         # decodes and resizes it when the episode is written.
@@ -102,16 +118,49 @@ class Recorder:
             driving, frame = self._snapshot(now)
             self.stats.ticks += 1
             self.stats.frames += frame is not None
+            self._follow_stretch(now, driving, frame is not None)
             task = self.task.latest()
             owner = self.task_episodes.before_tick(frame is not None, None if task is None else task.episode)
             episode = self.segmenter.tick(now, driving, frame)
-            self.stats.cut_at_gaps = self.segmenter.cut_at_gaps
+            self._note_segmenter()
             if episode is not None and self._save(episode, owner):
                 break
+        self._follow_stretch(time.monotonic(), False, False)
         last = self.segmenter.flush()
+        self._note_segmenter()
         if last is not None:
             self._save(last, self.task_episodes.current)
         return self.stats
+
+    def _skipped(self, now: float, why: str) -> None:
+        if self._stretch is not None:
+            self._stretch["why"][why] = self._stretch["why"].get(why, 0) + 1
+        if now >= self._next_report:
+            self._next_report = now + REPORT_EVERY_S
+            log.warning("driving, but not recording: %s (%d ticks skipped so far: %s)", SKIP_REASONS[why],
+                        self.stats.skipped_stale, ", ".join(f"{k} {v}" for k, v in self.stats.skipped.items() if v))
+
+    def _follow_stretch(self, now: float, driving: bool, stored: bool) -> None:
+        """A stretch of driving that ends with not one frame stored is a demonstration lost: say so."""
+        if driving:
+            if self._stretch is None:
+                self._stretch = {"t0": now, "ticks": 0, "frames": 0, "why": {}}
+            self._stretch["ticks"] += 1
+            self._stretch["frames"] += stored
+            return
+        st, self._stretch = self._stretch, None
+        if st is not None and st["frames"] == 0:
+            self.stats.unrecorded_stretches += 1
+            why = max(st["why"], key=st["why"].get) if st["why"] else "no_command"
+            log.error("a driven stretch of %.1f s (%d ticks) was NOT recorded: %s", now - st["t0"], st["ticks"],
+                      SKIP_REASONS[why])
+
+    def _note_segmenter(self) -> None:
+        seg = self.segmenter
+        self.stats.cut_at_gaps = seg.cut_at_gaps
+        if seg.dropped_short > self.stats.dropped_short:
+            self.stats.dropped_short = seg.dropped_short
+            log.warning("episode dropped: %d frames, shorter than --min-frames %d", seg.last_dropped, self.cfg.segment.min_frames)
 
     def _save(self, episode, task_episode: int | None) -> bool:
         """Write it, with the verdict of the task episode its last frame saw; True once the
