@@ -276,6 +276,16 @@ def chaos(d: dict) -> list[str]:
             ]), "", "![chaos](../bench/results/chaos.png)"]
 
 
+def sim_demo_loaded(d: dict) -> list[str]:
+    runs = d["runs"]
+    rows = [[str(i + 1), "ok" if r["ok"] else "failed", num(r["to_lease_s"]) if r["to_lease_s"] else "-",
+             num(r["total_s"]), str(r["sent"])] for i, r in enumerate(runs)]
+    return [f"README command 1's demo (`deploy/launch/sim-demo.sh`: `homie-robot --sim` and the wave script), "
+            f"{len(runs)} times in a row beside {d['load']} busy loops (plus whatever else ran, see below): "
+            f"{d['succeeded']} of {len(runs)} succeeded.", "",
+            *table(["run", "result", "lease acquired after (s)", "done after (s)", "packets sent"], rows)]
+
+
 def suite(d: dict) -> list[str]:
     rows = []
     for name, r in d["results"].items():
@@ -308,6 +318,9 @@ NOTES = {
     "(2 134 -> 1 877 env steps/s).",
     "eval_loco_homie_deploy.json": "Measured with the simulator's targets unclipped; with the clip it had been "
     "100 %, 0.086, 0.268 and 0.019.",
+    "sim_demo_loaded.json": "Measured 2026-12-21 with a π_loco training run (one MuJoCo and one torch thread) as a "
+    "fourth CPU-bound process: two per core. A cockpit now waits for its robot until Ctrl-C; it used to give up "
+    "after 10 s, which is how this command failed before ([operator-page.md](operator-page.md)).",
     "suite/suite.json": "The background training run was paused for the measurement (load average about 1). What the "
     "figures mean against the targets: [probes.md](probes.md).",
 }
@@ -341,6 +354,8 @@ SECTIONS = [
      "bench/results/linkemu.json", linkemu),
     ("sigterm.json", "SIGTERM to exit under load", "python bench/bench_sigterm.py --json bench/results/sigterm.json",
      sigterm),
+    ("sim_demo_loaded.json", "README command 1 on a loaded machine", "python bench/bench_sim_demo_loaded.py "
+     "--repeat 5 --load 3 --json bench/results/sim_demo_loaded.json", sim_demo_loaded),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "
      "--plot bench/results/chaos.png", chaos),
 ]

@@ -22,10 +22,12 @@ homie-robot --sim --scene handover --listen "$endpoint" &
 robots=$!
 trap 'kill -TERM $robots 2>/dev/null; wait $robots 2>/dev/null || true' EXIT INT TERM
 
-# both scripts start at the same moment, however long each cockpit takes to come up
-start_at=$(( $(date +%s) + 5 ))
-homie-cockpit --robot g1a --connect "$endpoint" --source-id 101 --name operator-a --start-at "$start_at" --input script "$script_a" &
+# Both scripts start at the same moment of the world's simulated time (8 s after the robots
+# start), however long each cockpit takes to come up, and play at the simulation's pace: on a
+# machine too slow for real time the hands still meet as rehearsed.
+start_at=8
+homie-cockpit --robot g1a --connect "$endpoint" --source-id 101 --name operator-a --clock sim --start-at "$start_at" --input script "$script_a" &
 cockpit_a=$!
-homie-cockpit --robot g1b --connect "$endpoint" --source-id 202 --name operator-b --start-at "$start_at" --input script "$script_b"
+homie-cockpit --robot g1b --connect "$endpoint" --source-id 202 --name operator-b --clock sim --start-at "$start_at" --input script "$script_b"
 wait $cockpit_a
 echo "handover: both scripts done; stopping the robots"

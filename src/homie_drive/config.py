@@ -35,7 +35,11 @@ class DriveConfig:
     # Two scripted cockpits started one after the other begin their scripts when each is up,
     # seconds apart on a busy machine; a handover needs them in step. None: when the loop starts.
     start_at: float | None = field(default=None, metadata=opt(
-        "the input's time zero as a Unix time (s); before it a script holds its first pose", metavar="UNIX_S"))
+        "the input's time zero: a Unix time (s), or with --clock sim the robot's simulated time (s); before it "
+        "a script holds its first pose", metavar="S"))
+    clock: str = field(default="wall", metadata=opt(
+        "the input's clock: wall, or sim (the robot's simulated time: a script plays the same on a slow machine)",
+        choices=("wall", "sim")))
 
     def __post_init__(self) -> None:
         if not 0 < self.rate_hz <= 2000:

@@ -18,6 +18,7 @@ from homie_drive.config import DriveConfig
 from homie_drive.frame import InputDevice, TeleopFrame
 from homie_drive.lease_client import LeaseError, acquire, lease_request
 from homie_drive.packets import PacketBuilder
+from homie_drive.simclock import SimClock
 from homie_drive.stages import CommandStages
 from homie_drive.status import StateWatch, StatusLine, format_status
 from homie_common import qos
@@ -146,12 +147,16 @@ class Driver:
         realtime.refresh()
         loop = RateLoop(cfg.rate_hz, stop=self.shutdown.event)
         first_ns, last_ns, ended_by = 0, 0, "signal"
+        sim_clock = SimClock(cfg.start_at) if cfg.clock == "sim" else None
+        if sim_clock is not None:
+            self.watch.listeners.append(sim_clock.on_state)
         self.device.start()
-        t0 = time.monotonic() + (0.0 if cfg.start_at is None else cfg.start_at - time.time())
+        t0 = time.monotonic() + (0.0 if cfg.start_at is None or sim_clock is not None else cfg.start_at - time.time())
         try:
             while loop.wait():
                 t_read_ns = time.time_ns()
-                frame = self.device.read(time.monotonic() - t0)
+                t_input = time.monotonic() - t0 if sim_clock is None else sim_clock.now()
+                frame = self.device.read(-1.0 if t_input is None else t_input)  # no state yet: the first pose
                 t_mapped_ns = time.time_ns()
                 if frame is None:
                     ended_by, self.input_ended = "input", True
@@ -236,6 +241,17 @@ class Driver:
     def close(self) -> None:
         self._token.undeclare()
 
+    def _device_health(self) -> dict:
+        """Per device of the input, as the page shows it: {name: {healthy, hz, ...} or {health: text}}."""
+        rates = getattr(self.device, "rates", None)  # the rig: exoskeleton, each glove, the pedals
+        if rates is not None:
+            try:
+                return rates()
+            except Exception as exc:  # noqa: BLE001 - a device that cannot say is shown as such, never a crash
+                return {self.device.name: {"healthy": False, "error": str(exc)}}
+        health = getattr(self.device, "health", None)
+        return {self.device.name: {"health": health()}} if health is not None else {}
+
     def snapshot(self) -> dict:
         """What the operator's page shows about the cockpit itself."""
         f = self.last_frame
@@ -246,6 +262,7 @@ class Driver:
             "rate_hz": round(self.meter.rate(), 1),
             "sent": self.sent,
             "input": f"{self.device.name} ({'ended' if self.input_ended else 'running'})",
+            "devices": self._device_health(),
             "loco": None if f is None or f.loco is None else [round(float(x), 3) for x in f.loco],
             "arms": None if f is None or f.arms is None else [round(float(x), 3) for x in np.asarray(f.arms)],
             "command_path": self.stages.summary(),

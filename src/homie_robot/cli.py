@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from typing import TYPE_CHECKING
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
@@ -87,6 +88,13 @@ def run(argv: list[str]) -> int:
     if backend_name is None:
         print("homie-robot: error: choose --sim (MuJoCo G1) or --backend unitree (the real G1)", file=sys.stderr)
         return 2
+    mark, phases = time.monotonic(), {}  # where start-up time goes (bench/bench_startup.py)
+
+    def phase(name: str) -> None:
+        nonlocal mark
+        now = time.monotonic()
+        phases[name], mark = now - mark, now
+
     try:
         robots = robot_ids(args, backend_name)
         zopts = ZenohOptions.from_args(args, default_listen=DEFAULT_ENDPOINT)
@@ -94,7 +102,9 @@ def run(argv: list[str]) -> int:
         cfgs = [service_config(args, robot, backend_name) for robot in robots]
         cfg = cfgs[0]
         profile = load_profile(cfg.profile)
+        phase("config")
         locomotion = {c.robot: load_locomotion(c, profile) for c in cfgs}
+        phase("pi_loco")
         world = None
         if args.scene:
             from homie_robot.backends.shared_world import SharedWorld
@@ -104,9 +114,12 @@ def run(argv: list[str]) -> int:
             backends = {r: world.view(r) for r in robots}
         else:
             backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}
+        phase("backend")
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
+        phase("zenoh")
         taken = [r for r in robots if already_alive(session, r)]
+        phase("id_check")
         if taken:
             session.close()
             raise ValueError(f"robot {', '.join(taken)} is already running on this network "
@@ -124,6 +137,7 @@ def run(argv: list[str]) -> int:
             ", ".join(zopts.listen) or "config endpoints", cfg.control_hz, cfg.speed,
             "on" if cfg.harness else "off", cfg.policy or "default pose (no policy)",
         )
+        log.info("start-up: %s", ", ".join(f"{k} {v:.2f} s" for k, v in phases.items()))
         if cfg.accept_unauthenticated:
             log.warning("accepting plain v1 command packets: anyone who can publish on the command key can drive")
         services = {c.robot: RobotService(c, profile, backends[c.robot], session, shutdown, locomotion[c.robot]) for c in cfgs}

@@ -290,3 +290,34 @@ def test_control_actions_need_the_token(stack, browser, tmp_path):
         assert rec.wait_for(lambda s: s.lease_holder is None, timeout=scaled(5))
     finally:
         c.stop()
+
+
+def test_driving_from_the_page_with_keys_and_a_gamepad(stack, browser, tmp_path):
+    """`--input web`: the page's held keys and a gamepad's sticks are the pedals; let go, the robot stops."""
+    port, rec = stack
+    web_port = free_port()
+    c = cockpit(port, tmp_path / "web-input.log", "--input", "web", "--web", f"127.0.0.1:{web_port}",
+                "--web-token", TOKEN)
+    try:
+        page = open_page(browser, web_port)
+        sync_api.expect(page.locator("#devices")).to_contain_text("web", timeout=ms(15))
+        page.locator("body").click()  # focus
+        page.keyboard.down("w")
+        page.keyboard.down("a")
+        walking = rec.wait_for(lambda s: s.mode == "teleop" and s.loco[0] > 0.4 and s.loco[2] > 0.4, timeout=15)
+        assert walking is not None, f"{rec.latest().mode} {rec.latest().loco}\n{c.output()}"
+        sync_api.expect(page.locator("#devices")).to_contain_text("live")
+        page.keyboard.up("w")
+        page.keyboard.up("a")
+        assert rec.wait_for(lambda s: abs(s.loco[0]) < 1e-6 and abs(s.loco[2]) < 1e-6, timeout=5)
+        # A gamepad (the Gamepad API, faked in the page: no pad is plugged into a CI runner):
+        # left stick pushed forward, right stick to the right.
+        page.evaluate("""() => { navigator.getGamepads = () => [{ axes: [0, -1, 0.8, 0],
+                                  buttons: Array.from({ length: 8 }, () => ({ value: 0 })) }]; }""")
+        gp = rec.wait_for(lambda s: s.loco[0] > 0.5 and s.loco[2] < -0.3, timeout=10)
+        assert gp is not None, rec.latest().loco
+        # The page goes quiet (a closed tab): within half a second the cockpit lets go of the pedals.
+        page.close()
+        assert rec.wait_for(lambda s: abs(s.loco[0]) < 1e-6 and abs(s.loco[2]) < 1e-6, timeout=5)
+    finally:
+        c.stop()

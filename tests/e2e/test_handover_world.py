@@ -77,16 +77,18 @@ class HandoverRun:
         return self
 
     def drive(self, scripts: dict[str, Path], timeout: float) -> None:
-        """One scripted cockpit per robot, their scripts in step (--start-at); returns when every
-        script has ended. Started one after the other, each cockpit would begin its script when
-        it is up: under load seconds apart, and the handover's grasp misses (run 1 of 3 beside
-        two busy cores)."""
-        start_at = time.time() + 6.0 * time_scale()
+        """One scripted cockpit per robot, their scripts in step on the world's simulated clock
+        (--clock sim --start-at); returns when every script has ended. Started one after the
+        other, each cockpit would begin its script when it is up: under load seconds apart, and
+        the handover's grasp misses (run 1 of 3 beside two busy cores); on the wall clock a
+        simulation running below real time meets the hands early or late."""
+        sim_now = self.rec["g1a"].latest().loop["sim_time_ms"] / 1000
+        start_at = sim_now + 6.0 * time_scale()  # simulated seconds: time for both cockpits to come up
         for rid, script in scripts.items():
             self.cockpits.append(Proc([console_script("homie-cockpit"), "--robot", rid, "--connect",
                                        f"tcp/127.0.0.1:{self.port}", "--source-id", str(SOURCES[rid]),
-                                       "--start-at", f"{start_at:.3f}", "--input", "script", str(script)],
-                                      self.tmp_path / f"cockpit-{rid}.log"))
+                                       "--clock", "sim", "--start-at", f"{start_at:.3f}", "--input", "script",
+                                       str(script)], self.tmp_path / f"cockpit-{rid}.log"))
         for c in self.cockpits:
             assert c.wait(timeout=timeout) == 0, c.output()
 

@@ -48,6 +48,12 @@ def _rig(arg: str | None, profile: RobotProfile) -> InputDevice:
         raise InputError(str(e)) from None
 
 
+def _web(arg: str | None, profile: RobotProfile) -> InputDevice:
+    from homie_cockpit.inputs.web import BrowserInput
+
+    return BrowserInput(profile)
+
+
 def _expert(arg: str | None, profile: RobotProfile) -> InputDevice:
     from homie_cockpit.inputs.expert import ExpertInput
 
@@ -61,6 +67,7 @@ INPUTS: dict[str, Callable[[str | None, RobotProfile], InputDevice]] = {
     "keyboard": _keyboard,
     "exo": _exo,  # exoskeleton arms: `--input exo PORT[,PORT2]`
     "rig": _rig,  # exo + gloves + pedals: `--input rig FILE` (see homie_cockpit.devices.rig.config)
+    "web": _web,  # the operator page's keyboard or gamepad: `--input web --web HOST:PORT`
     "expert": _expert,  # the task scenes' demonstrator: `--input expert TASK` (a simulated robot only)
 }
 

@@ -38,7 +38,7 @@ from homie_common.state import RTF_WARN_BELOW, realtime_note, rejections
 log = logging.getLogger("homie.cockpit.web")
 NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as if live
 LYING_GRAVITY_XY = 0.8  # the robot's own fall threshold: tilted past it, the robot lies on the floor
-CONTROL_ACTIONS = ("take", "release", "engage", "standup")  # the ones that need the token
+CONTROL_ACTIONS = ("take", "release", "engage", "standup", "drive")  # the ones that need the token
 
 
 class FrameSource(Protocol):
@@ -99,6 +99,7 @@ def robot_status(cockpit: Driver) -> dict | None:
         "repeats": c.get("repeats", 0),
         "age_ms": (time.time_ns() - s.t_ns) / 1e6,
         "condition": condition(s),
+        "loco": [round(float(x), 3) for x in s.loco],
         "rtf": s.loop.get("rtf"),
         "rtf_slow": s.loop.get("rtf") is not None and s.loop["rtf"] < RTF_WARN_BELOW,
         "realtime": realtime_note(s.loop),
@@ -307,6 +308,14 @@ class WebCockpit:
             ok = self.token is None or (isinstance(given, str) and hmac.compare_digest(given.encode(), self.token.encode()))
             authorized[0] = authorized[0] or ok
             await self._reply(ws, action, ok, None if ok else "wrong control token")
+            return
+        if action == "drive":  # the page as the input device (`--input web`): no reply unless refused
+            on_drive = getattr(self.cockpit.device, "on_drive", None)
+            why = "no control token" if not authorized[0] else \
+                f"this cockpit's input is {self.cockpit.device.name}, not web" if on_drive is None else on_drive(msg)
+            if why is not None:
+                self.refused_actions += not authorized[0]
+                await self._reply(ws, action, False, why)
             return
         c = self.cockpit
         calls = {

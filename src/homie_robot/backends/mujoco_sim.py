@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from homie_sim.assets import model_path
+from homie_sim.assets import load_model
 from homie_common.profiles import RobotProfile
 from homie_sim.scene import Placement, yaw_quat
 from homie_robot.backends import BackendReading
@@ -177,7 +177,7 @@ class MujocoBackend:
 
     def __init__(self, profile: RobotProfile, *, harness: bool = True, harness_cfg: HarnessConfig | None = None) -> None:
         self.profile = profile
-        self.model = mujoco.MjModel.from_xml_path(str(model_path(profile)))
+        self.model = load_model(profile)
         self.data = mujoco.MjData(self.model)
         self.robot = RobotBinding(self.model, profile)
         self.harness = harness

@@ -20,6 +20,51 @@ const token = (() => {
   return sessionStorage.getItem("homie-token");
 })();
 let authorized = false;
+let driveFromPage = false;  // the cockpit runs --input web: this page's keys and gamepad are the pedals
+
+// Driving from the page: held keys (w/s forward and back, a/d turn, q/e sideways, r/f height
+// one step a press, space stops, 1-3 arm poses, o/c hands) or a gamepad's sticks (left stick:
+// vx and vy, right stick x: yaw rate, triggers: height), sent 20 times a second while the page
+// has the token. Nothing sent for half a second and the cockpit lets go of the pedals.
+const DRIVE = { vx: 0.5, vy: 0.3, yaw: 0.5, heightStep: 0.02, deadzone: 0.12 };
+const held = new Set();
+let height = null, armPose = null, hands = null;
+
+function gamepadCommand() {
+  const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter((p) => p) : [];
+  if (!pads.length) return null;
+  const p = pads[0], dz = (x) => (Math.abs(x) < DRIVE.deadzone ? 0 : x);
+  const trig = (i) => (p.buttons[i] ? p.buttons[i].value : 0);
+  return { vx: -dz(p.axes[1] || 0) * 2 * DRIVE.vx, vy: -dz(p.axes[0] || 0) * DRIVE.vy,
+           yaw: -dz(p.axes[2] || 0) * 2 * DRIVE.yaw, dh: (trig(7) - trig(6)) * DRIVE.heightStep / 4 };
+}
+
+function driveTick(defaultHeight) {
+  if (!driveFromPage || !authorized || !ws || ws.readyState !== 1) return;
+  if (height === null) height = defaultHeight;
+  let vx = (held.has("w") ? DRIVE.vx : 0) - (held.has("s") ? DRIVE.vx : 0);
+  let vy = (held.has("q") ? DRIVE.vy : 0) - (held.has("e") ? DRIVE.vy : 0);
+  let yaw = (held.has("a") ? DRIVE.yaw : 0) - (held.has("d") ? DRIVE.yaw : 0);
+  const pad = gamepadCommand();
+  if (pad) { vx += pad.vx; vy += pad.vy; yaw += pad.yaw; height += pad.dh; }
+  ws.send(JSON.stringify({ action: "drive", loco: [vx, vy, yaw, height], arm_pose: armPose, hands }));
+}
+
+document.addEventListener("keydown", (ev) => {
+  if (!driveFromPage) return;
+  const k = ev.key.toLowerCase();
+  if (ev.repeat && k !== "r" && k !== "f") return;  // a held key stays held; r/f step on every repeat
+  if ("wsadqe".includes(k) && k.length === 1) held.add(k);
+  else if (k === "r" && height !== null) height += DRIVE.heightStep;
+  else if (k === "f" && height !== null) height -= DRIVE.heightStep;
+  else if (k === " ") held.clear();
+  else if ("123".includes(k) && k.length === 1) armPose = Number(k);
+  else if (k === "o" || k === "c") hands = k === "o" ? "open" : "closed";
+  else return;
+  ev.preventDefault();
+});
+document.addEventListener("keyup", (ev) => held.delete(ev.key.toLowerCase()));
+window.addEventListener("blur", () => held.clear());  // keys released elsewhere never reach the page
 
 function fmt(v, digits = 2, unit = "") {
   return v === null || v === undefined ? "-" : `${Number(v).toFixed(digits)}${unit}`;
@@ -55,7 +100,11 @@ function showStatus(s) {
   $("command").textContent = c.loco ? `vx ${fmt(c.loco[0])} m/s, yaw ${fmt(c.loco[2])} rad/s, h ${fmt(c.loco[3])} m` : "-";
   $("arms").textContent = c.arms ? c.arms.map((x) => x.toFixed(2)).join(" ") : "-";
   $("rate").textContent = `${fmt(c.rate_hz, 1)} Hz (${c.sent} sent)`;
-  $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}`;
+  const devs = Object.entries(c.devices || {}).map(([name, d]) =>
+    d.health ? `${name}: ${d.health}` :
+    `${name}: ${d.healthy ? "ok" : "NOT OK"}${d.hz !== undefined ? ` ${[].concat(d.hz).map((x) => fmt(x, 0)).join("/")} Hz` : ""}${d.error ? " " + d.error : ""}`);
+  $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}${devs.length ? "; " + devs.join("; ") : ""}`;
+  driveFromPage = c.input.startsWith("web");
   const sh = v.shown && v.shown.n ? `, capture→shown p50 ${fmt(v.shown.glass_to_shown_ms.p50, 1)} / p95 ${fmt(v.shown.glass_to_shown_ms.p95, 1)} ms` : "";
   const st = v.stages_ms ? ` (→encoded ${fmt(v.stages_ms.capture_to_encoded, 1)}, →received ${fmt(v.stages_ms.encoded_to_received, 1)}, →decoded ${fmt(v.stages_ms.received_to_decoded, 1)})` : "";
   $("videostat").textContent = v.available ?
@@ -122,7 +171,7 @@ function connect() {
   ws.onmessage = (ev) => {
     if (typeof ev.data === "string") {
       const msg = JSON.parse(ev.data);
-      if (msg.type === "status") showStatus(msg);
+      if (msg.type === "status") { showStatus(msg); lastStatus = msg; }
       else if (msg.type === "frame") nextFrame = msg;
       else if (msg.type === "result" && msg.action === "auth") authorized = msg.ok;
       else if (msg.type === "result") $("result").textContent = `${msg.action}: ${msg.ok ? "ok" : "refused"}${msg.reason ? " — " + msg.reason : ""}`;
@@ -141,6 +190,10 @@ function connect() {
 }
 
 // A frozen last frame is never shown as if live.
+let lastStatus = null;
+// The height starts where the robot stands now (the C_t it applies), never a jump.
+setInterval(() => { if (lastStatus && lastStatus.robot) driveTick(lastStatus.robot.loco[3]); }, 50);
+
 setInterval(() => {
   if (performance.now() - lastFrameAt > NO_VIDEO_MS) setNoVideo("No video");
   if (performance.now() - outsideAt > NO_VIDEO_MS) $("outside").hidden = true;
