@@ -75,6 +75,7 @@ class RobotState:
     # Once a second: t_recv - t_send (µs) of every packet accepted since the previous one.
     latency_samples_us: np.ndarray | None = None
     loop: dict[str, int] = field(default_factory=dict)
+    clock_id: str = ""  # the robot host's clock (homie_common.clock.clock_id): equal to ours, offset 0
 
     def to_bytes(self) -> bytes:
         msg: dict[str, Any] = {
@@ -97,6 +98,8 @@ class RobotState:
         }
         if self.joint_names is not None:
             msg["joint_names"] = self.joint_names
+        if self.clock_id:
+            msg["clock"] = self.clock_id
         if self.base_vel is not None:
             msg["base_vel"] = pack_array(self.base_vel)
         if self.engage_error is not None:
@@ -146,6 +149,7 @@ class RobotState:
                 np.frombuffer(m["latency_samples_us"], dtype=_I32).copy() if m.get("latency_samples_us") is not None else None
             ),
             loop=m.get("loop", {}),
+            clock_id=m.get("clock", ""),
         )
 
 
@@ -206,6 +210,7 @@ def check_state_map(m: dict) -> None:
     """Raise ValueError unless `m` has the shape `RobotState.to_bytes` gives it."""
     _text(m, "robot", required=True)
     _text(m, "reason")
+    _text(m, "clock", limit=64)
     if m.get("mode") not in MODES:
         raise _bad(f"unknown mode {str(m.get('mode'))[:40]!r}")
     if not _int(m.get("t_ns")):

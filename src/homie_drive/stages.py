@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from homie_common.clock import OffsetEstimator
+from homie_common.clock import OffsetEstimator, same_clock
 from homie_common.state import RobotState
 
 STAGES = ("sample_to_mapped", "mapped_to_sent", "sent_to_received", "received_to_validated",
@@ -41,6 +41,7 @@ class CommandStages:
         self._rows: deque[tuple[float, ...]] = deque(maxlen=window)
         self._offset = OffsetEstimator()
         self._last_seq: int | None = None
+        self._same_clock = False  # the robot's states name this host's clock: offset 0
         self._lock = threading.Lock()
 
     def sent(self, seq: int, t_sample_ns: int, t_mapped_ns: int, t_send_ns: int) -> None:
@@ -59,8 +60,9 @@ class CommandStages:
             if echo.seq == self._last_seq:
                 return  # the same packet echoed by a later state: one row per packet
             self._last_seq = echo.seq
+            self._same_clock = same_clock(state.clock_id)
             self._offset.add(echo.t_send_ns, echo.t_recv_ns, state.t_ns, t_arrive_ns)
-            theta = self._offset.offset_ns
+            theta = 0.0 if self._same_clock else self._offset.offset_ns
             ns = (
                 rec.t_mapped_ns - rec.t_sample_ns,
                 rec.t_send_ns - rec.t_mapped_ns,
@@ -75,13 +77,14 @@ class CommandStages:
         """{stage: {p50, p99} ms} over the window, the clock offset and the sample count."""
         with self._lock:
             rows = np.array(self._rows, dtype=float).reshape(-1, len(STAGES))
-            offset_ms = self._offset.offset_ns / 1e6
+            offset_ms = 0.0 if self._same_clock else self._offset.offset_ns / 1e6
         if rows.shape[0] == 0:
             return {"n": 0, "clock_offset_ms": None, "stages_ms": {}}
         p = np.percentile(rows, [50, 99], axis=0)
         return {
             "n": int(rows.shape[0]),
             "clock_offset_ms": round(offset_ms, 3),
+            "same_clock": self._same_clock,
             "stages_ms": {name: {"p50": round(float(p[0, i]), 3), "p99": round(float(p[1, i]), 3)}
                           for i, name in enumerate(STAGES)},
         }

@@ -72,7 +72,14 @@ def print_latency(r: dict) -> None:
     def line(name: str, d: dict) -> None:
         if d:
             print(f"{name:34s} p50 {d['p50']:9.1f}  p95 {d['p95']:9.1f}  p99 {d['p99']:9.1f}  max {d['max']:9.1f} µs  (n {d['n']})")
-    print(f"clock offset robot - here: {r['clock_offset_us']['median']:.1f} µs (IQR {r['clock_offset_us']['iqr']:.1f})")
+    c = r["clock_offset_us"]
+    if c.get("same_clock"):
+        print(f"clock offset robot - here: 0 (the robot runs on this host's clock; the echoes alone would have "
+              f"estimated {c['estimated']:.1f} µs)")
+    else:
+        told = "" if c["bound"] <= 100 else ": cannot tell to 0.1 ms, one-way figures are uncertain by as much"
+        print(f"clock offset robot - here: {c['median']:.1f} µs (IQR {c['iqr']:.1f}; the fastest echo bounds it to "
+              f"{c['fastest_echo']:.1f} ± {c['bound']:.1f} µs{told})")
     line("one way (offset corrected)", r["one_way_us"])
     line("round trip", r["rtt_us"])
     line("received -> validated", r["received_to_validated_us"])

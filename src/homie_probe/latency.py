@@ -10,7 +10,10 @@ as the cockpit), that is an NTP-style exchange:
     one-way = (t_recv - t_send) - offset
 
 The median offset over the run is used, so one-way figures hold across machines whose
-clocks disagree, as long as the path is about symmetric.
+clocks disagree, as long as the path is about symmetric. A robot on this host (its state
+names our clock) has offset 0 exactly; otherwise the report gives the bound the fastest
+echo puts on the offset, and says when that bound is wider than 0.1 ms
+(`homie_common.clock`).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
-from homie_common.clock import ntp_offset
+from homie_common.clock import bounded_offset, ntp_offset, same_clock
 from homie_common.keys import RobotKeys
 from homie_common.state import RobotState
 from homie_probe.until import listen_until
@@ -47,6 +50,7 @@ class LatencyProbe:
     robot_side_us: list[np.ndarray] = field(default_factory=list)  # every packet, t_recv - t_send
     accepted: list[int] = field(default_factory=list)
     bad_states: int = 0
+    clock_ids: set[str] = field(default_factory=set)  # the robot's clock, as its states name it
     _last_seq: int | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -57,6 +61,7 @@ class LatencyProbe:
             self.bad_states += 1
             return
         with self._lock:
+            self.clock_ids.add(s.clock_id)
             self.accepted.append(int(s.counters.get("accepted", 0)))
             if s.latency_samples_us is not None and s.latency_samples_us.size:
                 self.robot_side_us.append(s.latency_samples_us)
@@ -76,7 +81,9 @@ class LatencyProbe:
         a = np.array([[x.t_send, x.t_recv, x.t_validated, x.t_applied, x.t_state, x.t_arrive] for x in samples], dtype=np.int64)
         send, recv, valid, applied, state, arrive = a.T
         offset = ntp_offset(send, recv, state, arrive)
-        theta = float(np.median(offset))
+        one_clock = len(self.clock_ids) == 1 and same_clock(next(iter(self.clock_ids)))
+        best, bound = bounded_offset(send, recv, state, arrive)
+        theta = 0.0 if one_clock else float(np.median(offset))
         one_way = (recv - send - theta) / 1e3
         rtt = ((arrive - send) - (state - recv)) / 1e3
         has_applied = applied > 0
@@ -84,7 +91,9 @@ class LatencyProbe:
         span = int((seqs[-1] - seqs[0]) % (1 << 32)) + 1
         return {
             "echoes": len(samples),
-            "clock_offset_us": {"median": theta / 1e3, "iqr": float(np.subtract(*np.percentile(offset, [75, 25])) / 1e3)},
+            "clock_offset_us": {"median": theta / 1e3, "iqr": float(np.subtract(*np.percentile(offset, [75, 25])) / 1e3),
+                                "same_clock": one_clock, "estimated": float(np.median(offset)) / 1e3,
+                                "fastest_echo": best / 1e3, "bound": 0.0 if one_clock else bound / 1e3},
             "one_way_us": pct(one_way),
             "rtt_us": pct(rtt),
             "received_to_validated_us": pct((valid - recv) / 1e3),

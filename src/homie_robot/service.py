@@ -33,6 +33,7 @@ from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
 from homie_robot.rtf import RealTimeFactor
+from homie_common.clock import clock_id
 
 log = logging.getLogger("homie.robot")
 DAMP_PER_S = 20  # damp requests the robot answers per second, from everyone together
@@ -116,6 +117,7 @@ class RobotService:
             cfg.hand_max_vel, locomotion,
         )
         self._ticks = 0
+        self._clock_id = clock_id()
         self._rtf = RealTimeFactor() if hasattr(backend, "qpos") else None  # a simulator's only
         self._latency: dict[str, int] = {"n": 0}
         self._damp_budget = TokenBucket(DAMP_PER_S)
@@ -313,5 +315,6 @@ class RobotService:
             latency=self._latency,
             latency_samples_us=samples_us,
             loop=loop,
+            clock_id=self._clock_id,
         )
         self._state_pub.put(state.to_bytes())

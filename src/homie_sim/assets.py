@@ -15,10 +15,10 @@ import logging
 import os
 from pathlib import Path
 
+from homie_common.profiles import RobotProfile
+
 log = logging.getLogger("homie.sim")
 CACHE_ENV = "HOMIE_MODEL_CACHE"  # a folder, or "off"
-
-from homie_common.profiles import RobotProfile
 
 
 class AssetError(RuntimeError):

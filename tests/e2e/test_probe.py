@@ -55,9 +55,11 @@ def test_probe_one_way_matches_independent_receiver(tmp_path, port):
         theirs = np.median([robot_side[s] for s in common]) / 1e3
         print(f"one way, median: {ours:.0f} µs at our subscriber, {theirs:.0f} µs at the robot")
         assert ours > 0 and theirs > 0 and report["one_way_us"]["p50"] > 0
-        # One clock: the NTP estimate of the offset is half the difference of the two legs, so it
-        # can never exceed half a round trip. (How small the latencies are: bench/bench_command_latency.py.)
-        assert abs(report["clock_offset_us"]["median"]) <= report["rtt_us"]["max"] / 2, report
+        # One host, one clock, and the robot's states say so: the offset is 0, not the -1.8 ms the
+        # asymmetric legs once gave. The echoes alone can never put it beyond half a round trip.
+        clock = report["clock_offset_us"]
+        assert clock["same_clock"] and clock["median"] == 0.0 and clock["bound"] == 0.0, clock
+        assert abs(clock["estimated"]) <= report["rtt_us"]["max"] / 2, report
         c.terminate_and_time()
     finally:
         rec.close()
