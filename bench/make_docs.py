@@ -286,6 +286,16 @@ def sim_demo_loaded(d: dict) -> list[str]:
             *table(["run", "result", "lease acquired after (s)", "done after (s)", "packets sent"], rows)]
 
 
+def handover_loaded(d: dict) -> list[str]:
+    runs = d["runs"]
+    rows = [[str(i + 1), "in g1b's hand" if r["ok"] else "dropped", num(r["seconds"]),
+             f"{num(r['rtf_median'], 3)} (min {num(r['rtf_min'], 3)})"] for i, r in enumerate(runs)]
+    return [f"`deploy/launch/handover.sh` (both scripts on the world's simulated clock, `--clock sim`), "
+            f"{len(runs)} times beside {d['load']} busy loops: the apple in g1b's left hand as the scripts end in "
+            f"{d['succeeded']} of {len(runs)}, judged from the published world state ([handover.md](handover.md)).", "",
+            *table(["run", "apple", "seconds", "simulation x real time, median (min)"], rows)]
+
+
 def suite(d: dict) -> list[str]:
     rows = []
     for name, r in d["results"].items():
@@ -321,6 +331,9 @@ NOTES = {
     "sim_demo_loaded.json": "Measured 2026-12-21 with a π_loco training run (one MuJoCo and one torch thread) as a "
     "fourth CPU-bound process: two per core. A cockpit now waits for its robot until Ctrl-C; it used to give up "
     "after 10 s, which is how this command failed before ([operator-page.md](operator-page.md)).",
+    "handover_loaded.json": "Measured 2026-12-21 beside a π_loco training run as the fourth CPU-bound process (two "
+    "per core). Here the two-robot world kept close to real time even so (4.5 ms of physics per 20 ms period); the "
+    "simulated clock is what keeps the scripts in step when it does not.",
     "suite/suite.json": "The background training run was paused for the measurement (load average about 1). What the "
     "figures mean against the targets: [probes.md](probes.md).",
 }
@@ -356,6 +369,8 @@ SECTIONS = [
      sigterm),
     ("sim_demo_loaded.json", "README command 1 on a loaded machine", "python bench/bench_sim_demo_loaded.py "
      "--repeat 5 --load 3 --json bench/results/sim_demo_loaded.json", sim_demo_loaded),
+    ("handover_loaded.json", "The scripted handover on a loaded machine", "python bench/bench_handover_loaded.py "
+     "--repeat 5 --load 3 --json bench/results/handover_loaded.json", handover_loaded),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "
      "--plot bench/results/chaos.png", chaos),
 ]

@@ -59,6 +59,14 @@ class Controller:
         self._motion: Blend | None = None
         self.locomotion = locomotion  # None: the legs hold the default pose (harness on)
         self.nonfinite_targets = 0  # ticks whose targets held a NaN or inf, replaced by the measured q
+        # Upper-body targets at the physics rate: a backend that takes targets between its
+        # physics steps gets the newest packet's arms, hands and waist before each one, through
+        # the same lease check, engage gate and slew limit, so a packet waits one physics step
+        # (2 ms), not up to a whole 20 ms tick; π_loco's legs stay at the tick.
+        self.substeps = backend.substeps(self.dt) if hasattr(backend, "substeps") else 1
+        self.dt_sub = self.dt / self.substeps
+        self.applied_packets = 0  # accepted packets whose targets reached the PD
+        self._applied: AcceptedCommand | None = None
 
     def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
         pr, sup, r = self.profile, self.supervisor, self.reading
@@ -85,7 +93,7 @@ class Controller:
         if mode not in ("teleop", "auto"):
             self.loco[:3] = 0.0  # no motion command unless an operator or a policy drives
 
-        targets = self.shaper.step(self.dt)
+        targets = self.shaper.step(self.dt_sub)  # the rest of the period: _between, once per physics step
         kp, kd = pr.kp, pr.kd
         if self.locomotion is not None:
             legs = self.locomotion.step(r, self.loco)
@@ -101,9 +109,31 @@ class Controller:
         self.backend.set_targets(targets, kp, kd)
         if latest is not None and latest.t_applied_ns == 0 and sup.driving:
             latest.t_applied_ns = time.time_ns()
-        self.backend.step(self.dt)
+        if latest is not None and latest is not self._applied and sup.driving:
+            self._applied = latest
+            self.applied_packets += 1
+        if self.substeps > 1:
+            self.backend.step(self.dt, self._between)
+        else:
+            self.backend.step(self.dt)
         self.reading = self.backend.read()
         return latest, counters
+
+    def _between(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Before a physics step within the period: follow a packet newer than the last applied
+        (teleop or auto only, from the engaged holder), then one step of the slew limit."""
+        sup = self.supervisor
+        if sup.mode in ("teleop", "auto"):
+            cmd = self.intake.newest()
+            if cmd is not None and cmd is not self._applied and cmd.packet.lease_epoch == sup.engaged_epoch \
+                    and self.lease.allows(cmd.packet.source_id, cmd.packet.lease_epoch):
+                self._follow(cmd, time.monotonic_ns())
+                self._applied = cmd
+                self.applied_packets += 1
+                if cmd.t_applied_ns == 0:
+                    cmd.t_applied_ns = time.time_ns()
+        upper = self.shaper.step(self.dt_sub)[self._upper]
+        return (self._upper, upper) if np.isfinite(upper).all() else None
 
     def lying(self) -> bool:
         """The robot is tilted past the fall detector's limit (on the floor, most likely)."""

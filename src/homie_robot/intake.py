@@ -148,6 +148,11 @@ class CommandIntake:
         hands = self.profile.hands_from_wire(p.hands)  # in range by construction of the u16 encoding
         return AcceptedCommand(p, t_recv_ns, time.monotonic_ns(), loco, arms, hands, waist, time.time_ns())
 
+    def newest(self) -> AcceptedCommand | None:
+        """The latest accepted packet, without the counters: cheap enough for every physics step."""
+        with self._lock:
+            return self.latest
+
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:
             return self.latest, self.counters.as_dict()

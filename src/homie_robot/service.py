@@ -273,6 +273,7 @@ class RobotService:
         loco = self.controller.locomotion
         counters["policy_bad_outputs"] = loco.bad_outputs if loco is not None else 0
         counters["nonfinite_targets"] = self.controller.nonfinite_targets
+        counters["applied"] = self.controller.applied_packets  # accepted packets whose targets reached the PD
         counters["lease"] = vars(lease.counters).copy()
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
         samples_us = None

@@ -65,6 +65,11 @@ class Supervisor:
     def driving(self) -> bool:
         return self.mode in DRIVING
 
+    @property
+    def engaged_epoch(self) -> int | None:
+        """The lease epoch whose holder passed the engage gate (None: nobody is engaged)."""
+        return self._engaged_epoch
+
     def _enter(self, mode: str, reason: str, now_ns: int) -> None:
         if mode != self.mode:
             self.mode, self.since_ns, self.changed = mode, now_ns, True

@@ -59,10 +59,10 @@ class SimStates:
 class HandoverRun:
     """`homie-robot --sim --scene handover` with a state recorder and the sim state of each robot."""
 
-    def __init__(self, tmp_path: Path, port: int) -> None:
+    def __init__(self, tmp_path: Path, port: int, *robot_args: str) -> None:
         self.tmp_path, self.port = tmp_path, port
         self.proc = Proc([console_script("homie-robot"), "--sim", "--scene", "handover", "--listen",
-                          f"tcp/127.0.0.1:{port}"], tmp_path / "robots.log")
+                          f"tcp/127.0.0.1:{port}", *robot_args], tmp_path / "robots.log")
         self.rec = {r: StateRecorder(port, r) for r in SOURCES}
         self.sims = SimStates(port, list(SOURCES))
         self.cockpits: list[Proc] = []
@@ -134,10 +134,16 @@ def test_two_operators_drive_two_robots_in_one_world(tmp_path, port, g1):
     assert proc.p.returncode == 0, proc.output()
 
 
-def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1):
-    """handover_a.txt on g1a's cockpit, handover_b.txt on g1b's, through Zenoh into one world."""
-    with HandoverRun(tmp_path, port) as run:
-        run.drive({rid: SCRIPTS / f"handover_{rid[-1]}.txt" for rid in SOURCES}, timeout=60)
+@pytest.mark.parametrize("speed", ["1", "0.5"])
+def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1, speed):
+    """handover_a.txt on g1a's cockpit, handover_b.txt on g1b's, through Zenoh into one world;
+    also with the simulation at half real time (`--speed 0.5`, as a machine too slow for it
+    runs): on the simulated clock the scripts still meet as rehearsed. (On the wall clock the
+    half-speed run drops the apple: tried once, it failed.)"""
+    with HandoverRun(tmp_path, port, "--speed", speed) as run:
+        run.drive({rid: SCRIPTS / f"handover_{rid[-1]}.txt" for rid in SOURCES}, timeout=60 / float(speed))
+        rtf = run.rec["g1a"].latest().loop.get("rtf")
+        assert rtf == pytest.approx(float(speed), rel=0.2), rtf  # the robot says how fast it runs
         time.sleep(1.5)  # the robots hold the scripts' last targets: the apple must stay put
         qpos = run.sims.get("g1b")[2]
     world = SharedWorld(g1, HANDOVER, list(SOURCES))

@@ -29,7 +29,34 @@ class Rig:
         self.ctl = Controller(g1, self.backend, self.intake, self.lease, SafetyConfig(**safety), 50.0, MAX_VEL, 10.0)
         self.now = 0
         self.seq = 0
-        self.max_arm_speed = 0.0
+        self.max_arm_speed = 0.0  # the arms' joint speed at every physics step, not only at ticks
+        self.max_target_step = 0.0  # the largest change of an arm's PD target from one physics step to the next
+        self._watch_physics_steps()
+
+    def _watch_physics_steps(self) -> None:
+        """Look at every physics step: the arms get new targets between them (the substep hook)."""
+        b, arm = self.backend, self.g1.arm_idx
+        step, act = b.step, b.robot.act[arm]
+
+        def look():
+            self.max_arm_speed = max(self.max_arm_speed, float(np.abs(b.data.qvel[b.robot.vadr[arm]]).max()))
+            ctrl = b.data.ctrl[act].copy()
+            if self._last_ctrl is not None:
+                self.max_target_step = max(self.max_target_step, float(np.abs(ctrl - self._last_ctrl).max()))
+            self._last_ctrl = ctrl
+
+        def watched(dt, between=None):
+            def hook():
+                look()
+                new = between()
+                if new is not None:  # what the backend writes before the next physics step
+                    b.robot.set_ctrl(b.data, *new)
+                return new
+            look()  # the tick's own targets, just set
+            step(dt, hook if between is not None else None)
+            look()
+        self._last_ctrl = None
+        b.step = watched
 
     def send(self, arms, flags=int(ALL_VALID)):
         self.seq += 1
@@ -44,7 +71,6 @@ class Rig:
                 self.send(arms)
             self.now += DT
             self.ctl.tick(self.now)
-            self.max_arm_speed = max(self.max_arm_speed, float(np.abs(self.ctl.reading.dq[self.g1.arm_idx]).max()))
         return self.ctl.supervisor.mode
 
     def arms(self):
@@ -85,8 +111,14 @@ def test_a_jump_while_teleop_is_velocity_limited_on_the_joints(rig):
     rig.max_arm_speed = 0.0
     jump = start.copy()
     jump[0] -= 1.5  # shoulder pitch jumps 1.5 rad in one packet
+    rig.max_target_step = 0.0
     rig.tick(50, arms=jump)
-    assert rig.max_arm_speed < MAX_VEL * 1.1, rig.max_arm_speed
+    # The limit is on the PD target, at every physics step: 3 rad/s x 2 ms, never a jump.
+    assert rig.max_target_step <= MAX_VEL * rig.ctl.dt_sub * (1 + 1e-6), rig.max_target_step
+    # The joint following that ramp: seen at every physics step it peaks about 15 % above the
+    # target's speed (the PD's lag caught up). Targets stepped once per 50 Hz tick peaked at
+    # 3.60 rad/s with the same gains (20 % over), which sampling at the ticks hid (3.24).
+    assert rig.max_arm_speed < MAX_VEL * 1.2, rig.max_arm_speed
     assert abs(rig.arms()[0] - jump[0]) < 0.05
 
 

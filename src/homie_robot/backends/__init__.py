@@ -35,7 +35,11 @@ class RobotBackend(Protocol):
         """PD targets and gains for every joint, applied at the backend's own PD rate."""
 
     def step(self, dt: float) -> None:
-        """Advance one control period (a simulator integrates; hardware just sends)."""
+        """Advance one control period (a simulator integrates; hardware just sends).
+
+        A backend that can take new targets within a period (the simulator, before each
+        physics step) also has `substeps(dt)` and takes `step(dt, between)`: `between()`
+        returns (joint indices, targets) to write before each step after the first."""
 
     def read(self) -> BackendReading: ...
 

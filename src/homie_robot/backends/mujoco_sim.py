@@ -12,6 +12,7 @@ single-robot `MujocoBackend` holds one, a shared world (`shared_world.py`) one p
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -109,6 +110,10 @@ class RobotBinding:
             data.qvel[self.free_vadr:self.free_vadr + 6] = 0.0
         self.lift_steps = lift_steps
 
+    def set_ctrl(self, data: mujoco.MjData, idx: np.ndarray, q_target: np.ndarray) -> None:
+        """New PD targets for some joints, gains unchanged: what a substep hook writes."""
+        data.ctrl[self.act[idx]] = q_target
+
     def set_targets(self, model: mujoco.MjModel, data: mujoco.MjData, q_target: np.ndarray, kp: np.ndarray,
                     kd: np.ndarray) -> None:
         a = self.act
@@ -161,11 +166,26 @@ class RobotBinding:
         )
 
 
+# Called before every physics step of a control period but the first: (joint indices, PD
+# targets) to write now, or None. The control loop applies arm and hand targets at the
+# physics rate (500 Hz) with it, not only once per 50 Hz tick.
+SubstepHook = Callable[[], "tuple[np.ndarray, np.ndarray] | None"]
+
+
+def substeps(model: mujoco.MjModel, dt: float) -> int:
+    return max(1, int(round(dt / model.opt.timestep)))
+
+
 def advance(model: mujoco.MjModel, data: mujoco.MjData, robots: list[RobotBinding], dt: float,
-            harness: HarnessConfig, always: bool) -> None:
+            harness: HarnessConfig, always: bool, hooks: list[SubstepHook | None] | None = None) -> None:
     """`dt` of physics, each robot's harness re-applied before every step: always (`always`),
-    else only while a stand-up holds that robot."""
-    for _ in range(max(1, int(round(dt / model.opt.timestep)))):
+    else only while a stand-up holds that robot; each robot's hook (if any) between steps."""
+    for i in range(substeps(model, dt)):
+        if i and hooks:
+            for r, hook in zip(robots, hooks):
+                new = hook() if hook is not None else None
+                if new is not None:
+                    r.set_ctrl(data, *new)
         for r in robots:
             if always or r.lift_steps or r.lifted:
                 r.apply_harness(data, harness, always)
@@ -194,8 +214,11 @@ class MujocoBackend:
     def set_targets(self, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
         self.robot.set_targets(self.model, self.data, q_target, kp, kd)
 
-    def step(self, dt: float) -> None:
-        advance(self.model, self.data, [self.robot], dt, self.harness_cfg, self.harness)
+    def substeps(self, dt: float) -> int:
+        return substeps(self.model, dt)
+
+    def step(self, dt: float, between: SubstepHook | None = None) -> None:
+        advance(self.model, self.data, [self.robot], dt, self.harness_cfg, self.harness, [between])
 
     def stand_up(self, lift_s: float) -> None:
         """Up on its feet where it lay (at its placement when the harness is always on), the

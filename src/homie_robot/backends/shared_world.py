@@ -23,7 +23,7 @@ from homie_common.state import SimTask, SimWorld
 from homie_sim.scene import SceneConfig, build_spec, prefix
 from homie_sim.tasks import Judge, TaskSpec, layout, place_props
 from homie_robot.backends import BackendReading
-from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, advance
+from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, SubstepHook, advance, substeps
 
 
 class WorldClosed(RuntimeError):
@@ -51,6 +51,7 @@ class SharedWorld:
         self._lock = threading.Lock()  # targets and readings never interleave with a physics step
         self._barrier = threading.Barrier(len(self.robots), action=self._advance)
         self._dt = 0.0
+        self._hooks: dict[str, SubstepHook | None] = {}  # each robot's, for the period being stepped
         self.closed = False
         self.advances = 0
         self.reset(seed)
@@ -86,7 +87,8 @@ class SharedWorld:
     def _advance(self) -> None:
         """Run by the last robot to arrive: one control period of physics for everyone."""
         with self._lock:
-            advance(self.model, self.data, list(self.bindings.values()), self._dt, self.harness_cfg, self.harness)
+            advance(self.model, self.data, list(self.bindings.values()), self._dt, self.harness_cfg, self.harness,
+                    [self._hooks.get(r) for r in self.bindings])
             if self.judge is not None:
                 self.status = self.judge.update(self.model, self.data)
         self.advances += 1
@@ -96,9 +98,12 @@ class SharedWorld:
         self._dt = dt
         self._advance()
 
-    def step(self, dt: float) -> None:
-        """One robot's step: waits for the others, then the physics has advanced one period."""
+    def step(self, dt: float, robot: str | None = None, between: SubstepHook | None = None) -> None:
+        """One robot's step: waits for the others, then the physics has advanced one period.
+        `between` runs in whichever robot's thread advances the world, while this one waits."""
         self._dt = dt
+        if robot is not None:
+            self._hooks[robot] = between
         try:
             self._barrier.wait(timeout=self.stall_timeout_s)
         except threading.BrokenBarrierError:
@@ -156,8 +161,11 @@ class WorldRobotView:
     def set_targets(self, q_target: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> None:
         self.world.set_targets(self.robot, q_target, kp, kd)
 
-    def step(self, dt: float) -> None:
-        self.world.step(dt)
+    def substeps(self, dt: float) -> int:
+        return substeps(self.world.model, dt)
+
+    def step(self, dt: float, between: SubstepHook | None = None) -> None:
+        self.world.step(dt, self.robot, between)
 
     def stand_up(self, lift_s: float) -> None:
         self.world.stand_up(self.robot, lift_s)
