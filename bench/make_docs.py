@@ -286,6 +286,21 @@ def sim_demo_loaded(d: dict) -> list[str]:
             *table(["run", "result", "lease acquired after (s)", "done after (s)", "packets sent"], rows)]
 
 
+def arm_rate(d: dict) -> list[str]:
+    rows = []
+    for name, label in (("tick", "once per 50 Hz tick (before)"), ("physics", "before every physics step (now)")):
+        r = d["results"][name]
+        sp = r["sent_to_pd_ms"]
+        rows.append([label, f"{r['applied']} of {r['accepted']} ({pct(r['applied_share'], 1)})", num(sp["p50"], 2),
+                     num(sp["p99"], 2), num(sp["max"], 2), num(r["device_to_sent_p99_ms"], 2),
+                     num(r["device_to_pd_p99_bound_ms"], 2)])
+    return [f"A cockpit at {num(d['rate_hz'], 0)} Hz (wave script) into `homie-robot --sim` on the shipped π_loco, "
+            "arm targets applied once per tick and before every physics step, one after the other in one run; the "
+            "robot's own sent -> PD figure of every applied packet ([architecture.md](architecture.md)).", "",
+            *table(["arm targets applied", "packets that reached the PD", "sent -> PD p50 (ms)", "p99 (ms)",
+                    "max (ms)", "device -> sent p99 (ms)", "device -> PD p99, at most (ms)"], rows)]
+
+
 def handover_loaded(d: dict) -> list[str]:
     runs = d["runs"]
     rows = [[str(i + 1), "in g1b's hand" if r["ok"] else "dropped", num(r["seconds"]),
@@ -331,6 +346,9 @@ NOTES = {
     "sim_demo_loaded.json": "Measured 2026-12-21 with a π_loco training run (one MuJoCo and one torch thread) as a "
     "fourth CPU-bound process: two per core. A cockpit now waits for its robot until Ctrl-C; it used to give up "
     "after 10 s, which is how this command failed before ([operator-page.md](operator-page.md)).",
+    "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
+    "the PD (a newer one came before the next tick), and the figures of the tenth are those of the freshest packet "
+    "at each tick. Run to run the physics-rate p99 moved between 1.95 and 2.59 ms.",
     "handover_loaded.json": "Measured 2026-12-21 beside a π_loco training run as the fourth CPU-bound process (two "
     "per core). Here the two-robot world kept close to real time even so (4.5 ms of physics per 20 ms period); the "
     "simulated clock is what keeps the scripts in step when it does not.",
@@ -369,6 +387,8 @@ SECTIONS = [
      sigterm),
     ("sim_demo_loaded.json", "README command 1 on a loaded machine", "python bench/bench_sim_demo_loaded.py "
      "--repeat 5 --load 3 --json bench/results/sim_demo_loaded.json", sim_demo_loaded),
+    ("arm_rate.json", "Arm targets at the physics rate", "python bench/bench_arm_rate.py --json "
+     "bench/results/arm_rate.json", arm_rate),
     ("handover_loaded.json", "The scripted handover on a loaded machine", "python bench/bench_handover_loaded.py "
      "--repeat 5 --load 3 --json bench/results/handover_loaded.json", handover_loaded),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "

@@ -74,6 +74,8 @@ class RobotState:
     latency: dict[str, int] = field(default_factory=dict)  # summary of the samples below
     # Once a second: t_recv - t_send (µs) of every packet accepted since the previous one.
     latency_samples_us: np.ndarray | None = None
+    # Once a second: t_applied - t_send (µs) of every packet whose targets reached the PD since.
+    applied_samples_us: np.ndarray | None = None
     loop: dict[str, int] = field(default_factory=dict)
     clock_id: str = ""  # the robot host's clock (homie_common.clock.clock_id): equal to ours, offset 0
 
@@ -106,6 +108,8 @@ class RobotState:
             msg["engage_error"] = pack_array(self.engage_error)
         if self.latency_samples_us is not None:
             msg["latency_samples_us"] = np.ascontiguousarray(self.latency_samples_us, dtype=_I32).tobytes()
+        if self.applied_samples_us is not None:
+            msg["applied_samples_us"] = np.ascontiguousarray(self.applied_samples_us, dtype=_I32).tobytes()
         return msgpack.packb(msg, use_bin_type=True)
 
     @classmethod
@@ -147,6 +151,9 @@ class RobotState:
             latency=m.get("latency", {}),
             latency_samples_us=(
                 np.frombuffer(m["latency_samples_us"], dtype=_I32).copy() if m.get("latency_samples_us") is not None else None
+            ),
+            applied_samples_us=(
+                np.frombuffer(m["applied_samples_us"], dtype=_I32).copy() if m.get("applied_samples_us") is not None else None
             ),
             loop=m.get("loop", {}),
             clock_id=m.get("clock", ""),
@@ -220,6 +227,7 @@ def check_state_map(m: dict) -> None:
     for key in ("q", "dq", "q_target", "loco", "base_vel", "engage_error"):
         _array(m, key)
     _array(m, "latency_samples_us", MAX_SAMPLES_BYTES)
+    _array(m, "applied_samples_us", MAX_SAMPLES_BYTES)
     names = m.get("joint_names")
     if names is not None and (not isinstance(names, list) or len(names) > 256
                               or not all(isinstance(n, str) and len(n) <= 64 for n in names)):

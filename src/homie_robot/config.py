@@ -19,6 +19,9 @@ class RobotServiceConfig:
     upper_body_max_vel: float = field(default=3.0, metadata=opt("upper-body target velocity limit", flag="--max-vel",
                                                                 unit="rad/s"))
     hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
+    arms_at_physics_rate: bool = field(default=True, metadata=opt(
+        "sim: arm, hand and waist targets reach the PD before every physics step (500 Hz); off: once per control "
+        "tick (50 Hz), the old path, for comparison"))
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1

@@ -18,6 +18,7 @@ from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
 from homie_robot.motion import Blend
+from homie_common.stats import LatencyLog
 from homie_robot.supervisor import SafetyConfig, Supervisor
 from homie_robot.targets import TargetShaper
 
@@ -43,6 +44,8 @@ class Controller:
         upper_body_max_vel: float,
         hand_max_vel: float,
         locomotion: LocoRunner | None = None,
+        at_physics_rate: bool = True,
+        period_wall_s: float | None = None,
     ) -> None:
         self.profile = profile
         self.backend = backend
@@ -63,12 +66,22 @@ class Controller:
         # physics steps gets the newest packet's arms, hands and waist before each one, through
         # the same lease check, engage gate and slew limit, so a packet waits one physics step
         # (2 ms), not up to a whole 20 ms tick; π_loco's legs stay at the tick.
-        self.substeps = backend.substeps(self.dt) if hasattr(backend, "substeps") else 1
+        self.substeps = backend.substeps(self.dt) if at_physics_rate and hasattr(backend, "substeps") else 1
         self.dt_sub = self.dt / self.substeps
         self.applied_packets = 0  # accepted packets whose targets reached the PD
+        self.applied_log = LatencyLog()  # t_applied - t_send (ns) of each, drained once a second into the state
         self._applied: AcceptedCommand | None = None
+        # A simulator steps a period's physics in a burst, then the loop sleeps: the steps
+        # happen early, and a packet arriving in the sleep waits for the next tick anyway.
+        # Paced, each physics step waits for its own moment of wall time (a control period of
+        # `period_wall_s` shared out), so the substeps are spread over the period as a motor's
+        # PD cycles are. None: as fast as the CPU allows (tests and tools on simulated time).
+        self.pace_s = None if period_wall_s is None else period_wall_s / self.substeps
+        self._tick_mono = 0.0
+        self._substep = 0
 
     def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
+        tick_start = time.monotonic()
         pr, sup, r = self.profile, self.supervisor, self.reading
         latest, counters = self.intake.snapshot()
         holder_cmd = latest if latest is not None and self.lease.allows(latest.packet.source_id, latest.packet.lease_epoch) else None
@@ -110,9 +123,11 @@ class Controller:
         if latest is not None and latest.t_applied_ns == 0 and sup.driving:
             latest.t_applied_ns = time.time_ns()
         if latest is not None and latest is not self._applied and sup.driving:
-            self._applied = latest
-            self.applied_packets += 1
+            self._mark_applied(latest)
         if self.substeps > 1:
+            # Slots from the tick's start: the work above (π_loco, the supervisor) eats into the
+            # first one, not into every one.
+            self._tick_mono, self._substep = tick_start, 0
             self.backend.step(self.dt, self._between)
         else:
             self.backend.step(self.dt)
@@ -121,19 +136,44 @@ class Controller:
 
     def _between(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Before a physics step within the period: follow a packet newer than the last applied
-        (teleop or auto only, from the engaged holder), then one step of the slew limit."""
-        sup = self.supervisor
-        if sup.mode in ("teleop", "auto"):
-            cmd = self.intake.newest()
-            if cmd is not None and cmd is not self._applied and cmd.packet.lease_epoch == sup.engaged_epoch \
-                    and self.lease.allows(cmd.packet.source_id, cmd.packet.lease_epoch):
-                self._follow(cmd, time.monotonic_ns())
-                self._applied = cmd
-                self.applied_packets += 1
-                if cmd.t_applied_ns == 0:
-                    cmd.t_applied_ns = time.time_ns()
+        (teleop or auto only, from the engaged holder), then one step of the slew limit.
+
+        Paced, the step waits for its moment of wall time, or less: a packet that arrives
+        first is applied at once and the step runs then, so it waits for no slot; the next
+        step waits for its own moment again, so the physics never runs more than one step
+        ahead of the wall clock."""
+        self._substep += 1
+        cmd = self._fresh()
+        if self.pace_s is not None and cmd is None:
+            deadline = self._tick_mono + self._substep * self.pace_s
+            while cmd is None and (delay := deadline - time.monotonic()) > 0:
+                self.intake.arrived.clear()
+                cmd = self._fresh()
+                if cmd is None:
+                    self.intake.arrived.wait(delay)
+                    cmd = self._fresh()
+        if cmd is not None:
+            self._follow(cmd, time.monotonic_ns())
+            cmd.t_applied_ns = cmd.t_applied_ns or time.time_ns()
+            self._mark_applied(cmd)
         upper = self.shaper.step(self.dt_sub)[self._upper]
         return (self._upper, upper) if np.isfinite(upper).all() else None
+
+    def _mark_applied(self, cmd: AcceptedCommand) -> None:
+        self._applied = cmd
+        self.applied_packets += 1
+        self.applied_log.add(cmd.t_applied_ns - cmd.packet.t_send_ns)
+
+    def _fresh(self) -> AcceptedCommand | None:
+        """The newest packet if it is not applied yet and may drive now (teleop or auto, the engaged holder's)."""
+        sup = self.supervisor
+        if sup.mode not in ("teleop", "auto"):
+            return None
+        cmd = self.intake.newest()
+        if cmd is None or cmd is self._applied or cmd.packet.lease_epoch != sup.engaged_epoch \
+                or not self.lease.allows(cmd.packet.source_id, cmd.packet.lease_epoch):
+            return None
+        return cmd
 
     def lying(self) -> bool:
         """The robot is tilted past the fall detector's limit (on the floor, most likely)."""

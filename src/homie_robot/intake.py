@@ -76,6 +76,7 @@ class CommandIntake:
         self.counters = IntakeCounters()
         self.latency = LatencyLog()
         self.latest: AcceptedCommand | None = None
+        self.arrived = threading.Event()  # set on every accepted packet: a paced physics step may go at once
         self._lock = threading.Lock()
         self._last_seq: int | None = None
         self._seq_epoch: int | None = None
@@ -111,6 +112,7 @@ class CommandIntake:
             self.counters.accepted += 1
             self.latency.add(t_recv_ns - p.t_send_ns)
             self.latest = self._clamp(p, t_recv_ns)
+        self.arrived.set()
         return None
 
     def count_error(self) -> None:

@@ -114,7 +114,8 @@ class RobotService:
         self.intake = CommandIntake(profile, self.lease, cfg.accept_unauthenticated)
         self.controller = Controller(
             profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel,
-            cfg.hand_max_vel, locomotion,
+            cfg.hand_max_vel, locomotion, cfg.arms_at_physics_rate,
+            period_wall_s=1.0 / (cfg.control_hz * cfg.speed),
         )
         self._ticks = 0
         self._clock_id = clock_id()
@@ -276,12 +277,13 @@ class RobotService:
         counters["applied"] = self.controller.applied_packets  # accepted packets whose targets reached the PD
         counters["lease"] = vars(lease.counters).copy()
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
-        samples_us = None
+        samples_us = applied_us = None
         if once_a_second:
             self._realtime.refresh()
             drained = self.intake.drain_latency()
             self._latency = summarize(drained)
             samples_us = np.clip(drained // 1000, -(2**31), 2**31 - 1).astype("<i4")  # a skewed clock saturates
+            applied_us = np.clip(self.controller.applied_log.drain() // 1000, -(2**31), 2**31 - 1).astype("<i4")
         echo = None
         if latest is not None:
             p = latest.packet
@@ -315,6 +317,7 @@ class RobotService:
             counters=counters,
             latency=self._latency,
             latency_samples_us=samples_us,
+            applied_samples_us=applied_us,
             loop=loop,
             clock_id=self._clock_id,
         )

@@ -177,3 +177,35 @@ def test_silent_holder_loses_the_lease_after_one_second(rig):
     assert rig.lease.holder == 5 and rig.ctl.supervisor.mode == "hold"
     rig.tick(3)
     assert rig.lease.holder is None and rig.lease.epoch == epoch + 1 and rig.lease.counters.lapsed == 1
+
+
+def test_a_packet_arriving_within_a_period_reaches_the_pd_before_the_next_tick(rig):
+    """Arm targets at the physics rate: a packet accepted between two physics steps of a period
+    is followed at the next step (teleop, the engaged holder's), within the slew limit."""
+    start = rig.arms().copy()
+    rig.tick(60, arms=start)
+    assert rig.ctl.supervisor.mode == "teleop"
+    goal = start.copy()
+    goal[3] += 0.2  # left elbow
+    sent_at = {}
+    step, b = rig.backend.step, rig.backend
+
+    def step_and_send(dt, between=None):  # the packet lands after the period's third physics step
+        calls = [0]
+
+        def hook():
+            calls[0] += 1
+            if calls[0] == 3:
+                rig.send(goal)
+                sent_at["ctrl"] = b.data.ctrl[b.robot.act[rig.g1.arm_idx]][3]
+            return between()
+        step(dt, hook)
+    b.step = step_and_send
+    applied = rig.ctl.applied_packets
+    rig.ctl.tick(rig.now + DT)
+    b.step = step
+    assert rig.ctl.applied_packets == applied + 1  # the in-period packet, not only the tick's
+    moved = b.data.ctrl[b.robot.act[rig.g1.arm_idx]][3] - sent_at["ctrl"]
+    # the remaining physics steps of the period each moved the elbow target toward it, 3 rad/s at most
+    assert 0 < moved <= MAX_VEL * rig.ctl.dt_sub * rig.ctl.substeps + 1e-9
+    assert rig.intake.latest.t_applied_ns > 0
