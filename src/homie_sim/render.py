@@ -23,9 +23,11 @@ import numpy as np  # noqa: E402
 from homie_common.profiles import RobotProfile  # noqa: E402
 from homie_common.state import SimWorld  # noqa: E402
 from homie_sim.assets import AssetError, model_path  # noqa: E402
+from homie_sim.lowpoly import decimate  # noqa: E402
 from homie_sim.scene import build_spec, get_scene, prefix  # noqa: E402
 
 logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's INFO lines say nothing useful here
+log = logging.getLogger("homie.sim")
 CAMERA_NAME = "homie_head"
 
 
@@ -70,6 +72,9 @@ def build_model(profile: RobotProfile, width: int, height: int, mount: CameraMou
     body = spec.body(name)  # None when absent
     if body is None:
         raise RenderError(f"the {profile.name} model has no body {name!r} to carry the head camera")
+    before, after = decimate(spec, model_path(profile).parent / spec.meshdir)
+    if before:
+        log.info("camera meshes simplified: %d -> %d triangles", before, after)
     body.add_camera(name=CAMERA_NAME, pos=list(mount.pos), quat=look_forward_quat(mount.tilt_deg), fovy=mount.fovy_deg)
     spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
     spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)

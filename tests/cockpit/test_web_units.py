@@ -47,3 +47,23 @@ def test_realtime_note():
     assert realtime_note({}) == ""  # a real robot: no simulated clock
     assert realtime_note({"rtf": 0.98}) == "sim 0.98x real time"
     assert "SLOW" in realtime_note({"rtf": 0.5})
+
+
+def test_origin_check():
+    from aiohttp.test_utils import make_mocked_request
+
+    from homie_cockpit.web.server import WebCockpit
+
+    def ok(page: WebCockpit, origin: str | None, host: str = "127.0.0.1:8080") -> bool:
+        headers = {"Host": host, **({"Origin": origin} if origin else {})}
+        return page.origin_ok(make_mocked_request("GET", "/ws", headers=headers))
+
+    local = WebCockpit(None, None, "127.0.0.1", 8080, WebConfig(origins="https://cockpit.lab"))
+    assert ok(local, "http://127.0.0.1:8080") and ok(local, "http://localhost:8080") and ok(local, None)
+    assert ok(local, "https://cockpit.lab")  # the reverse proxy the operator named
+    assert not ok(local, "http://127.0.0.1:9999") and not ok(local, "http://evil.example") and not ok(local, "null")
+    assert not ok(local, "http://evil.example:8080", host="evil.example:8080")  # a rebinding page, on loopback
+    lan = WebCockpit(None, None, "0.0.0.0", 8080)
+    assert ok(lan, "http://192.168.1.5:8080", host="192.168.1.5:8080") and not ok(lan, "http://evil.example")
+    v6 = WebCockpit(None, None, "::1", 8080)
+    assert ok(v6, "http://[::1]:8080") and v6.address.startswith("http://[::1]:8080/#token=")

@@ -199,7 +199,8 @@ class WebCockpit:
         origin = req.headers.get("Origin")
         if origin is None:
             return True
-        allowed = {f"http://{h}:{self.port}" for h in ("127.0.0.1", "localhost", "[::1]", self.host)}
+        bound = f"[{self.host.strip('[]')}]" if ":" in self.host else self.host
+        allowed = {f"http://{h}:{self.port}" for h in ("127.0.0.1", "localhost", "[::1]", bound)}
         allowed.update(self.cfg.origin_list)
         if not is_loopback(self.host) and req.host:
             # Bound to a network address: the page may be opened under any of the machine's names.

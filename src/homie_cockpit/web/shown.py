@@ -22,6 +22,7 @@ class ShownLog:
         self._pushed: OrderedDict[int, tuple[int, int, int]] = OrderedDict()
         self._rows: deque[tuple[float, float, float]] = deque(maxlen=window)
         self.bad_reports = 0
+        self.total = 0  # frames the page reported shown, ever: a rate over any span
         self._lock = threading.Lock()
 
     def pushed(self, seq: int, t_capture_ns: int, t_received_ns: int, t_pushed_ns: int) -> None:
@@ -42,6 +43,7 @@ class ShownLog:
                 self.bad_reports += 1
                 return False
             t_shown = t_shown_ms * 1e6
+            self.total += 1
             capture, received, pushed = stamps
             self._rows.append(((t_shown - capture) / 1e6, (t_shown - received) / 1e6, (t_shown - pushed) / 1e6))
         return True
@@ -51,9 +53,9 @@ class ShownLog:
         with self._lock:
             rows = np.array(self._rows, dtype=float).reshape(-1, 3)
         if rows.shape[0] == 0:
-            return {"n": 0}
+            return {"n": 0, "total": self.total}
         p = np.percentile(rows, [50, 95], axis=0)
         names = ("glass_to_shown", "received_to_shown", "pushed_to_shown")
-        return {"n": int(rows.shape[0]),
+        return {"n": int(rows.shape[0]), "total": self.total,
                 **{f"{name}_ms": {"p50": round(float(p[0, i]), 1), "p95": round(float(p[1, i]), 1)}
                    for i, name in enumerate(names)}}

@@ -1,0 +1,96 @@
+"""Fewer triangles for the cameras: the G1's meshes decimated for rendering only.
+
+The Menagerie G1 with its Dex3-1 hands is 629 000 triangles (the torso alone 51 000, each
+finger link 30 000). On a CPU renderer (Mesa's llvmpipe, all a machine without a GPU has)
+drawing them took 40-60 ms a frame whatever the image size, so the sim FPV ran at about
+13 fps. A camera needs a few thousand triangles a part: each mesh is simplified here
+(quadric edge collapse, `fast_simplification`) to at most `max_faces`, for the rendered
+model only; physics, contacts and inertia keep the full meshes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from pathlib import Path
+
+import numpy as np
+
+from homie_sim.assets import cache_dir
+
+log = logging.getLogger("homie.sim")
+# Per mesh, for the cameras: 63 000 triangles in all, 17 ms a 640x480 frame on llvmpipe
+# where the full 629 000 took 66 ms (2 500: 126 000, 23.5 ms).
+MAX_FACES = 1200
+_STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def read_stl(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices [N, 3], faces [M, 3]) of a binary STL, shared vertices merged."""
+    data = path.read_bytes()
+    n = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
+    if n < 0 or len(data) != 84 + n * _STL_TRIANGLE.itemsize:
+        raise ValueError(f"{path} is not a binary STL")
+    tri = np.frombuffer(data, dtype=_STL_TRIANGLE, count=n, offset=84)["v"].reshape(-1, 3)
+    verts, index = np.unique(tri, axis=0, return_inverse=True)
+    return verts.astype(np.float64), index.reshape(-1, 3)
+
+
+def _simplified(files: list[Path], max_faces: int, simplify) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{file name: (vertices, faces)}, from the cache when it holds these files at this size."""
+    h = hashlib.sha256(f"{max_faces}\n".encode())
+    for f in files:
+        st = f.stat()
+        h.update(f"{f.name} {st.st_size} {st.st_mtime_ns}\n".encode())
+    folder = cache_dir()
+    cached = folder / f"lowpoly-{h.hexdigest()[:20]}.npz" if folder is not None else None
+    if cached is not None and cached.is_file():
+        try:
+            with np.load(cached) as z:
+                return {f.name: (z[f.name + ".v"], z[f.name + ".f"]) for f in files}
+        except (OSError, KeyError, ValueError):
+            pass  # damaged or partial: simplify again
+    out = {}
+    for f in files:
+        try:
+            verts, faces = read_stl(f)
+        except ValueError:
+            continue
+        if len(faces) > max_faces:
+            verts, faces = simplify(verts, faces, target_reduction=1.0 - max_faces / len(faces))
+        out[f.name] = (np.asarray(verts, np.float64), np.asarray(faces, np.int64))
+    if cached is not None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = cached.with_name(f"{cached.stem}.tmp{os.getpid()}.npz")
+            np.savez(tmp, **{f"{k}.v": v for k, (v, _) in out.items()}, **{f"{k}.f": fc for k, (_, fc) in out.items()})
+            os.replace(tmp, cached)
+        except OSError as exc:
+            log.info("simplified meshes not cached (%s)", exc)
+    return out
+
+
+def decimate(spec, mesh_dir: Path, max_faces: int = MAX_FACES) -> tuple[int, int]:
+    """Replace every binary-STL mesh of `spec` (files under `mesh_dir`) by a simplified copy;
+    (faces before, faces after). A mesh that cannot be read is left as it is."""
+    try:
+        from fast_simplification import simplify
+    except ImportError:
+        log.info("fast_simplification is not installed: the camera renders the full meshes (slower)")
+        return 0, 0
+    meshes = [m for m in spec.meshes if m.file and m.file.lower().endswith(".stl") and (mesh_dir / m.file).is_file()]
+    files = sorted({mesh_dir / m.file for m in meshes})
+    low = _simplified(files, max_faces, simplify)
+    before = after = 0
+    for mesh in meshes:
+        name = Path(mesh.file).name
+        if name not in low:
+            continue
+        verts, faces = low[name]
+        before += int(mesh_dir.joinpath(mesh.file).stat().st_size - 84) // _STL_TRIANGLE.itemsize
+        after += len(faces)
+        mesh.file = ""
+        mesh.uservert = verts.ravel().tolist()
+        mesh.userface = faces.ravel().tolist()
+    return before, after
