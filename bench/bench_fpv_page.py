@@ -4,10 +4,11 @@ and capture -> shown, with `homie-robot --sim` running beside it.
     python bench/bench_fpv_page.py [--size 640x480] [--fps 30] [--seconds 20] [--json bench/results/fpv_page.json]
 
 `homie-robot --sim` (shipped π_loco), `homie-video --source sim` at the given size and
-rate, a cockpit driving the wave script with `--web`, and Debian's Chromium (Playwright)
+rate, a cockpit holding the lease with `--web`, and Debian's Chromium (Playwright)
 showing the page. The page reports the moment it painted each frame; the rate is the
 frames it reported over `--seconds` after a warm-up, capture -> shown the percentiles of
-the last 300 (homie_cockpit.web.shown).
+the last 300 (homie_cockpit.web.shown). Twice, in one run: the camera with its simplified
+meshes (the default) and with the full ones (`HOMIE_CAMERA_MESHES=full`, as before).
 """
 
 from __future__ import annotations
@@ -39,8 +40,24 @@ def main() -> int:
     ap.add_argument("--warmup", type=float, default=8.0)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
+    runs = {name: one(a, meshes) for name, meshes in (("simplified", "simplified"), ("full", "full"))}
+    for name, r in runs.items():
+        print(f"{name:10s} meshes, {a.size} at {a.fps:g} fps asked: {r['shown_fps']:.1f} fps shown in Chromium, "
+              f"capture -> shown p50 {r['glass_to_shown_ms']['p50']} ms, p95 {r['glass_to_shown_ms']['p95']} ms; "
+              f"robot at {r['robot_rtf_median']}x real time")
+    print(f"on {describe(machine_info())}")
+    if a.json:
+        a.json.write_text(json.dumps({"machine": machine_info(), "size": a.size, "fps_asked": a.fps,
+                                      "quality": a.quality, "runs": runs}, indent=2))
+    return 0
+
+
+def one(a, meshes: str) -> dict:
+    import os
+
     from playwright.sync_api import sync_playwright
 
+    os.environ["HOMIE_CAMERA_MESHES"] = meshes  # homie-video inherits it (homie_sim.lowpoly)
     port, web_port, tmp = free_port(), free_port(), Path(tempfile.mkdtemp())
     connect = ["--connect", f"tcp/127.0.0.1:{port}"]
     procs = [subprocess.Popen([console_script("homie-robot"), "--sim", "--listen", f"tcp/127.0.0.1:{port}"],
@@ -80,16 +97,10 @@ def main() -> int:
         rec.close()
     shown = s1["video"]["shown"]
     fps = (shown["total"] - s0["video"]["shown"]["total"]) / (t1 - t0)
-    out = {"machine": machine_info(), "size": a.size, "fps_asked": a.fps, "quality": a.quality,
-           "shown_fps": round(fps, 1), "received_fps": s1["video"].get("fps"),
-           "glass_to_shown_ms": shown.get("glass_to_shown_ms"), "glass_to_decoded_ms": s1["video"].get("glass_to_decoded_ms"),
-           "robot_rtf_median": sorted(rtf)[len(rtf) // 2] if rtf else None}
-    print(f"{a.size} at {a.fps:g} fps asked: {fps:.1f} fps shown in Chromium, capture -> shown "
-          f"p50 {shown['glass_to_shown_ms']['p50']} ms, p95 {shown['glass_to_shown_ms']['p95']} ms; robot at "
-          f"{out['robot_rtf_median']}x real time; on {describe(machine_info())}")
-    if a.json:
-        a.json.write_text(json.dumps(out, indent=2))
-    return 0
+    return {"shown_fps": round(fps, 1), "received_fps": s1["video"].get("fps"),
+            "glass_to_shown_ms": shown.get("glass_to_shown_ms"),
+            "glass_to_decoded_ms": s1["video"].get("glass_to_decoded_ms"),
+            "robot_rtf_median": sorted(rtf)[len(rtf) // 2] if rtf else None}
 
 
 if __name__ == "__main__":

@@ -286,6 +286,16 @@ def sim_demo_loaded(d: dict) -> list[str]:
             *table(["run", "result", "lease acquired after (s)", "done after (s)", "packets sent"], rows)]
 
 
+def fpv_page(d: dict) -> list[str]:
+    rows = [[name, num(r["shown_fps"]), num(r["received_fps"]), num(r["glass_to_shown_ms"]["p50"]),
+             num(r["glass_to_shown_ms"]["p95"]), num(r["robot_rtf_median"], 2)] for name, r in d["runs"].items()]
+    return [f"The sim FPV at {d['size']}, {num(d['fps_asked'], 0)} fps asked, JPEG quality {d['quality']}, shown by "
+            "headless Chromium on the operator page while `homie-robot --sim` runs; the camera with its simplified "
+            "meshes (the default) and with the full ones, one after the other ([video.md](video.md)).", "",
+            *table(["camera meshes", "shown (fps)", "received (fps)", "capture -> shown p50 (ms)", "p95 (ms)",
+                    "robot x real time"], rows)]
+
+
 def arm_rate(d: dict) -> list[str]:
     rows = []
     for name, label in (("tick", "once per 50 Hz tick (before)"), ("physics", "before every physics step (now)")):
@@ -346,6 +356,8 @@ NOTES = {
     "sim_demo_loaded.json": "Measured 2026-12-21 with a π_loco training run (one MuJoCo and one torch thread) as a "
     "fourth CPU-bound process: two per core. A cockpit now waits for its robot until Ctrl-C; it used to give up "
     "after 10 s, which is how this command failed before ([operator-page.md](operator-page.md)).",
+    "fpv_page.json": "Measured 2026-12-21 with the training run paused. The capture loop runs at the asked rate, so "
+    "30 is the ceiling; asked for 32 the page showed 30.8 fps (p95 72.8 ms).",
     "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
     "the PD (a newer one came before the next tick), and the figures of the tenth are those of the freshest packet "
     "at each tick. Run to run the physics-rate p99 moved between 1.95 and 2.59 ms.",
@@ -387,6 +399,8 @@ SECTIONS = [
      sigterm),
     ("sim_demo_loaded.json", "README command 1 on a loaded machine", "python bench/bench_sim_demo_loaded.py "
      "--repeat 5 --load 3 --json bench/results/sim_demo_loaded.json", sim_demo_loaded),
+    ("fpv_page.json", "The sim FPV on the operator page", "python bench/bench_fpv_page.py --json "
+     "bench/results/fpv_page.json", fpv_page),
     ("arm_rate.json", "Arm targets at the physics rate", "python bench/bench_arm_rate.py --json "
      "bench/results/arm_rate.json", arm_rate),
     ("handover_loaded.json", "The scripted handover on a loaded machine", "python bench/bench_handover_loaded.py "

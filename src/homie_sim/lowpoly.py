@@ -23,6 +23,7 @@ log = logging.getLogger("homie.sim")
 # Per mesh, for the cameras: 63 000 triangles in all, 17 ms a 640x480 frame on llvmpipe
 # where the full 629 000 took 66 ms (2 500: 126 000, 23.5 ms).
 MAX_FACES = 1200
+MESHES_ENV = "HOMIE_CAMERA_MESHES"  # "full": render the full meshes (a GPU draws them in no time)
 _STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
 
@@ -74,6 +75,8 @@ def _simplified(files: list[Path], max_faces: int, simplify) -> dict[str, tuple[
 def decimate(spec, mesh_dir: Path, max_faces: int = MAX_FACES) -> tuple[int, int]:
     """Replace every binary-STL mesh of `spec` (files under `mesh_dir`) by a simplified copy;
     (faces before, faces after). A mesh that cannot be read is left as it is."""
+    if os.environ.get(MESHES_ENV) == "full":
+        return 0, 0
     try:
         from fast_simplification import simplify
     except ImportError:

@@ -111,6 +111,7 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         assert first.std() > 10 and second.std() > 10, "video image is blank"
         assert np.abs(first.astype(int) - second.astype(int)).mean() > 1.0, "video image did not change"
         sync_api.expect(page.locator("#videostat")).to_contain_text("fps")
+        sync_api.expect(page.locator("#videometa")).to_contain_text("ms old")  # on the picture: how old it is
         # The live figures: when the page painted each frame, and the command path hop by hop.
         sync_api.expect(page.locator("#videostat")).to_contain_text("capture→shown", timeout=ms(5))
         sync_api.expect(page.locator("#stages")).to_contain_text("device → PD target", timeout=ms(5))

@@ -7,6 +7,7 @@ let frameUrl = null;
 let nextFrame = null;  // the server names each frame (seq, camera) just before sending it
 let outsideUrl = null, outsideAt = 0;
 const NO_VIDEO_MS = 1000;
+const FPV_LATE_MS = 150, FPV_SLOW_FPS = 20;  // the picture is called behind past either
 const CONTROLS = ["take", "release", "engage", "standup"];  // need the control token; E-STOP does not
 
 // The control token comes in the address the cockpit printed (#token=...): a fragment is
@@ -112,6 +113,11 @@ function showStatus(s) {
     (v.reason || "no video");
   showStages(c.command_path);
   if (!v.available) setNoVideo(v.reason || "No video");
+  // On the picture itself: how old what the operator sees is, and a warning when it falls behind.
+  const age = v.shown && v.shown.n ? v.shown.glass_to_shown_ms.p50 : v.glass_to_decoded_ms;
+  const behind = v.available && ((age !== undefined && age > FPV_LATE_MS) || v.fps < FPV_SLOW_FPS);
+  $("videometa").textContent = v.available ? `${fmt(v.fps, 0)} fps, ${fmt(age, 0)} ms old${behind ? " — FALLING BEHIND" : ""}` : "";
+  $("videometa").className = behind ? "late" : "";
 }
 
 const STAGE_NAMES = {
