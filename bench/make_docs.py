@@ -286,6 +286,18 @@ def sim_demo_loaded(d: dict) -> list[str]:
             *table(["run", "result", "lease acquired after (s)", "done after (s)", "packets sent"], rows)]
 
 
+def startup(d: dict) -> list[str]:
+    rows = []
+    for name, label in (("compile", "compiled from XML (no cache)"), ("cached", "from the compiled-model cache")):
+        r = d[name]
+        f, ph = r["first_state_s"], r["phases_median_s"]
+        rows.append([label, num(f["median"], 2), f"{num(f['min'], 2)}-{num(f['max'], 2)}",
+                     ", ".join(f"{k} {num(v, 2)}" for k, v in ph.items())])
+    return [f"`homie-robot --sim` (shipped π_loco) from the command to its first state, {d['repeat']} starts each, "
+            "alternating; the robot's own split of its part ([operator-page.md](operator-page.md)).", "",
+            *table(["model", "first state, median (s)", "range (s)", "phases, median (s)"], rows)]
+
+
 def fpv_page(d: dict) -> list[str]:
     rows = [[name, num(r["shown_fps"]), num(r["received_fps"]), num(r["glass_to_shown_ms"]["p50"]),
              num(r["glass_to_shown_ms"]["p95"]), num(r["robot_rtf_median"], 2)] for name, r in d["runs"].items()]
@@ -356,6 +368,9 @@ NOTES = {
     "sim_demo_loaded.json": "Measured 2026-12-21 with a π_loco training run (one MuJoCo and one torch thread) as a "
     "fourth CPU-bound process: two per core. A cockpit now waits for its robot until Ctrl-C; it used to give up "
     "after 10 s, which is how this command failed before ([operator-page.md](operator-page.md)).",
+    "startup.json": "Measured 2026-12-21 with the training run paused and the machine's file cache warm. On a "
+    "cold or busy machine the compile took 5-12 s (and the cockpit used to give up after 10 s); what is left beside "
+    "the phases is the interpreter, the imports and the first tick.",
     "fpv_page.json": "Measured 2026-12-21 with the training run paused. The capture loop runs at the asked rate, so "
     "30 is the ceiling; asked for 32 the page showed 30.8 fps (p95 72.8 ms).",
     "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
@@ -399,6 +414,8 @@ SECTIONS = [
      sigterm),
     ("sim_demo_loaded.json", "README command 1 on a loaded machine", "python bench/bench_sim_demo_loaded.py "
      "--repeat 5 --load 3 --json bench/results/sim_demo_loaded.json", sim_demo_loaded),
+    ("startup.json", "Robot start-up", "python bench/bench_startup.py --repeat 5 --json bench/results/startup.json",
+     startup),
     ("fpv_page.json", "The sim FPV on the operator page", "python bench/bench_fpv_page.py --json "
      "bench/results/fpv_page.json", fpv_page),
     ("arm_rate.json", "Arm targets at the physics rate", "python bench/bench_arm_rate.py --json "
