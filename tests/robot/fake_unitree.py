@@ -117,8 +117,10 @@ class FakeG1:
 
     MODE_MACHINE = 5
 
-    def __init__(self, bus: Bus, sim: MujocoBackend) -> None:
-        self.bus, self.sim = bus, sim
+    def __init__(self, bus: Bus, sim: MujocoBackend, step_per_command: float = 0.02) -> None:
+        """`step_per_command`: simulated seconds per rt/lowcmd (0.002 for a 500 Hz command stream)."""
+        self.bus, self.sim, self.step_per_command = bus, sim, step_per_command
+        self.arm_targets: list[np.ndarray] = []  # the arms' q of every command, in order
         pr = sim.profile
         self.n_body = len(pr.joints) - len(pr.hand_idx)
         self.q, self.kp, self.kd = pr.default_pose.copy(), pr.kp.copy(), pr.kd.copy()
@@ -162,8 +164,9 @@ class FakeG1:
             m = msg.motor_cmd[i]
             if m.mode == 1:
                 self.q[i], self.kp[i], self.kd[i] = m.q, m.kp, m.kd
+        self.arm_targets.append(self.q[self.sim.profile.arm_idx].copy())
         self.sim.set_targets(self.q, self.kp, self.kd)
-        self.sim.step(0.02)
+        self.sim.step(self.step_per_command)
         self.publish()
 
     def publish(self) -> None:

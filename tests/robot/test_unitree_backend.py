@@ -80,3 +80,27 @@ def test_homie_policy_walks_through_the_sdk_messages(g1):
         if i > 250:
             vx.append(robot.base_velocity()[0])
     assert np.mean(vx) > 0.35
+
+
+def test_lowcmd_at_500_hz_carries_the_targets_given_between(g1):
+    """With the controller's hook, one 20 ms period is ten rt/lowcmd, each with the arm
+    targets the hook gave just before it (the G1's 500 Hz low-level command)."""
+    bus = Bus()
+    robot = FakeG1(bus, MujocoBackend(g1, harness=True), step_per_command=0.002)
+    backend = UnitreeG1Backend(g1, bus.sdk())
+    try:
+        assert backend.substeps(0.02) == 10
+        q = g1.default_pose.copy()
+        backend.set_targets(q, g1.kp, g1.kd)
+        given = []
+
+        def between():
+            q[g1.arm_idx[3]] += 0.01  # the left elbow, one step of the slew limit at a time
+            given.append(q[g1.arm_idx].copy())
+            return g1.arm_idx, q[g1.arm_idx]
+        backend.step(0.02, between)
+        assert robot.commands == 10 and backend.writes == 10 and robot.bad_crc == 0
+        np.testing.assert_allclose(robot.arm_targets[1:], given, atol=1e-6)  # each command, the newest targets
+        assert robot.arm_targets[-1][3] - robot.arm_targets[0][3] == pytest.approx(0.09, abs=1e-6)
+    finally:
+        robot.close()

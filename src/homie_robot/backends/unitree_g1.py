@@ -83,8 +83,16 @@ def hand_motor_mode(index: int) -> int:
     return (index & 0x0F) | (0x01 << 4)
 
 
+LOWCMD_HZ = 500  # the G1's low-level command rate: `step` sends a period's worth, targets updated between
+
+
 class UnitreeG1Backend:
-    """RobotBackend for the physical G1: `set_targets` fills the messages, `step` sends them."""
+    """RobotBackend for the physical G1: `set_targets` fills the messages, `step` sends them.
+
+    Within a control period `step` sends `rt/lowcmd` (and the hands' commands) at 500 Hz,
+    asking the controller's hook before each for the newest arm, hand and waist targets,
+    as the simulator asks before each physics step; the controller paces the hook.
+    """
 
     def __init__(self, profile: RobotProfile, sdk: UnitreeSdk, interface: str | None = None, domain: int = 0,
                  state_timeout_s: float = 2.0) -> None:
@@ -114,7 +122,10 @@ class UnitreeG1Backend:
             raise RuntimeError(f"no {LOWSTATE} from the G1 within {state_timeout_s:g} s (network interface {interface!r}?)")
         self._cmd = sdk.new_low_cmd()
         self._hand_cmd = {s: sdk.new_hand_cmd() for s in self._hands}
+        # profile joint index -> (hand side, motor k) for the hands; body joints are their own motor index
+        self._hand_motor = {int(j): (side, k) for side, idx in self._hands.items() for k, j in enumerate(idx)}
         self.t = 0.0
+        self.writes = 0  # rt/lowcmd messages sent
 
     def _on_low_state(self, msg: Any) -> None:
         with self._lock:
@@ -141,13 +152,33 @@ class UnitreeG1Backend:
                 m.mode, m.q, m.dq, m.tau = hand_motor_mode(k), float(q_target[j]), 0.0, 0.0
                 m.kp, m.kd = float(kp[j]), float(kd[j])
 
-    def step(self, dt: float) -> None:
-        """Send the current targets; the robot's own motor drivers run the PD."""
+    def substeps(self, dt: float) -> int:
+        return max(1, int(round(dt * LOWCMD_HZ)))
+
+    def step(self, dt: float, between=None) -> None:
+        """Send the current targets, at 500 Hz through the period when given `between`; the
+        robot's own motor drivers run the PD."""
+        for i in range(self.substeps(dt) if between is not None else 1):
+            if i:
+                new = between()
+                if new is not None:
+                    self._set_q(*new)
+            self._write()
+        self.t += dt
+
+    def _set_q(self, idx: np.ndarray, q: np.ndarray) -> None:
+        """New position targets for some joints, gains and modes as `set_targets` left them."""
+        for j, value in zip(idx, q):
+            hand = self._hand_motor.get(int(j))
+            motor = self._hand_cmd[hand[0]].motor_cmd[hand[1]] if hand else self._cmd.motor_cmd[int(j)]
+            motor.q = float(value)
+
+    def _write(self) -> None:
         self._cmd.crc = self.sdk.crc(self._cmd)
         self._low_pub.Write(self._cmd)
         for side, p in self._hand_pub.items():
             p.Write(self._hand_cmd[side])
-        self.t += dt
+        self.writes += 1
 
     def read(self) -> BackendReading:
         n = len(self.profile.joints)
