@@ -20,7 +20,7 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 WIRE = {"homie_common"}
 LIBRARIES = {"homie_cli", "homie_sim", "homie_drive"}
 SERVICES = {"homie_robot", "homie_cockpit", "homie_video", "homie_policy", "homie_probe"}
-TOOLS = {"homie_train_loco", "homie_linkemu", "homie_certs"}
+TOOLS = {"homie_train_loco", "homie_linkemu", "homie_certs", "homie_router"}
 
 # What each kind may import, besides itself.
 ALLOWED = {

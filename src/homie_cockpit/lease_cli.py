@@ -69,7 +69,7 @@ def main(argv: list[str]) -> int:
         if args.op == "damp":
             reply = _damp(session, keys, req, args.wait, shutdown)
         else:
-            reply = lease_request(session, keys, req, timeout=args.wait)
+            reply = _ask(session, keys, req, args.wait, shutdown)
         if reply is None:
             print(f"homie-cockpit lease: error: no robot {args.robot!r} answered on {keys.lease}", file=sys.stderr)
             return 3
@@ -100,6 +100,17 @@ def _hold(session, keys: RobotKeys, args, shutdown: ShutdownSignal) -> int:
     lease_request(session, keys, LeaseRequest("release", source, args.name, secret=reply.secret), timeout=0.5)
     token.undeclare()
     return 0
+
+
+def _ask(session, keys: RobotKeys, req: LeaseRequest, wait_s: float, shutdown: ShutdownSignal):
+    """One request, asked again until the robot answers or `wait_s` is over: through a router the
+    robot's queryable is known a moment after the session opens, and a first get finds nobody."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        reply = lease_request(session, keys, req, timeout=max(0.1, min(1.0, deadline - time.monotonic())))
+        if reply is not None or time.monotonic() >= deadline or shutdown.is_set():
+            return reply
+        shutdown.wait(0.1)
 
 
 def _damp(session, keys: RobotKeys, req: LeaseRequest, wait_s: float, shutdown: ShutdownSignal):

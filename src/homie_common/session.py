@@ -27,6 +27,7 @@ class ZenohOptions:
     listen: list[str] = field(default_factory=list)
     config_file: Path | None = None
     scouting: bool = False
+    listen_nowhere: bool = False  # no listen endpoint at all (not Zenoh's default of a random port)
 
     @classmethod
     def from_args(
@@ -42,8 +43,13 @@ class ZenohOptions:
         if opts.config_file is None:
             if not opts.connect and default_connect:
                 opts.connect = [default_connect]
+            # A robot told where to connect (a router, another robot) listens nowhere unless told:
+            # a second robot on the host would otherwise collide on the default port.
             if not opts.listen and default_listen:
-                opts.listen = [default_listen]
+                if opts.connect:
+                    opts.listen_nowhere = True
+                else:
+                    opts.listen = [default_listen]
         return opts
 
 
@@ -78,6 +84,8 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
         cfg.insert_json5("mode", '"peer"')
     if opts.config_file is None or opts.scouting:
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(opts.scouting))
+    if opts.listen_nowhere:
+        cfg.insert_json5("listen/endpoints", "[]")
     for flag, endpoints in (("--connect", opts.connect), ("--listen", opts.listen)):
         if not endpoints:
             continue

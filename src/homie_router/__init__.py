@@ -1,0 +1,1 @@
+"""`homie-router`: a Zenoh router for a lab's robots, cockpits and viewers."""
