@@ -24,7 +24,10 @@ log = logging.getLogger("homie.cockpit")
 
 
 SUBCOMMANDS = {
-    "lease": Subcommand("the lease by hand: status, acquire, release, transfer, engage, damp", "homie_cockpit.lease_cli:main"),
+    "robots": Subcommand("the robots reachable now, found by name: mode, lease holder, cameras (--json)",
+                         "homie_cockpit.robots_cli:main"),
+    "lease": Subcommand("the lease by hand: status, acquire, release, transfer, engage, damp, reset, standup",
+                        "homie_cockpit.lease_cli:main"),
     "devices": Subcommand("list the cockpit devices found on serial ports (or --emulate them)", "homie_cockpit.cli:devices_main"),
     "emulate": Subcommand("run byte-exact device emulators on pseudo-terminals: all, or `emulate exo`",
                           "homie_cockpit.cli:emulate_main"),

@@ -71,6 +71,17 @@ def source_instance(source_id: int) -> str:
     return str(int(source_id))
 
 
+ALIVE_ANYWHERE = "homie/*/alive/**"  # every robot's, cockpit's and camera's token on the network
+
+
+def parse_alive(key: str) -> tuple[str, str, str] | None:
+    """(robot, role, instance) of `homie/<robot>/alive/<role>/<instance>`; None for another key."""
+    parts = str(key).split("/")
+    if len(parts) != 5 or parts[0] != "homie" or parts[2] != "alive":
+        return None
+    return parts[1], parts[3], parts[4]
+
+
 def instance_of(alive_key: str) -> str:
     """The `<instance>` chunk of `homie/<robot>/alive/<role>/<instance>`."""
     return alive_key.rsplit("/", 1)[-1]

@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 
 from homie_common import qos
-from homie_common.keys import RobotKeys, source_instance
+from homie_common.keys import RobotKeys, parse_alive, source_instance
 from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
@@ -146,6 +146,9 @@ class RobotService:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)  # the full key: another role's token with the holder's id is another token
+        who = parse_alive(key)
+        if who is not None and who[1] == "video":
+            return  # a camera, not a source: it can neither hold the lease nor ask for damping
         if sample.kind == zenoh.SampleKind.PUT:
             self.lease.token_appeared(key)
         else:

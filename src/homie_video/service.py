@@ -54,6 +54,8 @@ class VideoService:
         self.shutdown = shutdown
         self.key = RobotKeys(cfg.robot).video(cfg.camera)
         self.publisher = FramePublisher(session, self.key, cfg.camera, cfg.quality)
+        # Found by `homie-cockpit robots`: which cameras each robot has, while they publish.
+        self._token = session.liveliness().declare_token(RobotKeys(cfg.robot).alive("video", cfg.camera))
         self.mailbox = LatestFrame()
         self.stats = CaptureStats()
         self.error: SourceError | None = None
@@ -128,6 +130,10 @@ class VideoService:
                 if t.is_alive():
                     log.warning("%s did not stop within %g s; leaving it", t.name, JOIN_S)
             self.publisher.close()
+            try:
+                self._token.undeclare()
+            except zenoh.ZError:
+                pass  # the session is already closed
 
     def status_line(self) -> str:
         s, p = self.stats, self.publisher.stats

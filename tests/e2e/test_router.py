@@ -56,6 +56,23 @@ def test_every_lease_subcommand_through_a_router(tmp_path, port):
             recs[r].wait_ready(proc)
             assert listening_ports(proc.p.pid) == set(), f"{r} listens though it only named --connect"
         assert listening_ports(router.p.pid) == {port}
+        # Found by name through the router: both robots, their modes, g1a's camera.
+        video = Proc([console_script("homie-video"), "--robot", "g1a", "--source", "pattern", "--connect", endpoint],
+                     tmp_path / "video.log")
+        try:
+            found = {}
+            for _ in range(10):  # the camera's token arrives a moment after its process starts
+                r = subprocess.run([console_script("homie-cockpit"), "robots", "--json", "--connect", endpoint],
+                                   capture_output=True, text=True, timeout=scaled(30), stdin=subprocess.DEVNULL)
+                assert r.returncode == 0, r.stderr
+                found = json.loads(r.stdout)
+                if found.get("g1a", {}).get("cameras"):
+                    break
+            assert set(found) == {"g1a", "g1b"}, found
+            assert found["g1a"]["cameras"] == ["head"] and found["g1b"]["cameras"] == []
+            assert all(f["mode"] in ("idle", "hold", "home") and f["lease_holder"] is None for f in found.values())
+        finally:
+            video.stop()
         # damp first: the e-stop must work through the router, from anyone seen
         assert lease(port, "g1a", "damp", "--source-id", "7")["ok"]
         assert recs["g1a"].wait_for(lambda s: s.mode == "damping", timeout=5)
