@@ -42,6 +42,9 @@ class CommandStages:
         self._offset = OffsetEstimator()
         self._last_seq: int | None = None
         self._same_clock = False  # the robot's states name this host's clock: offset 0
+        # sent -> PD target of every packet the robot applied (its applied_samples_us, once a
+        # second): the echoes see one packet per state, the newest then, a biased sample at 500 Hz
+        self._applied_ms: deque[float] = deque(maxlen=5000)
         self._lock = threading.Lock()
 
     def sent(self, seq: int, t_sample_ns: int, t_mapped_ns: int, t_send_ns: int) -> None:
@@ -50,6 +53,10 @@ class CommandStages:
 
     def on_state(self, state: RobotState, t_arrive_ns: int) -> None:
         """Called for every state message (StateWatch listener)."""
+        if state.applied_samples_us is not None and state.applied_samples_us.size:
+            theta_ms = 0.0 if same_clock(state.clock_id) else self._offset.offset_ns / 1e6
+            with self._lock:
+                self._applied_ms.extend((state.applied_samples_us / 1000.0 - theta_ms).tolist())
         echo = state.cmd
         if echo is None or echo.source_id != self.source_id or not echo.t_applied_ns:
             return
@@ -78,10 +85,14 @@ class CommandStages:
         with self._lock:
             rows = np.array(self._rows, dtype=float).reshape(-1, len(STAGES))
             offset_ms = 0.0 if self._same_clock else self._offset.offset_ns / 1e6
+            applied = np.array(self._applied_ms, dtype=float)
         if rows.shape[0] == 0:
             return {"n": 0, "clock_offset_ms": None, "stages_ms": {}}
         p = np.percentile(rows, [50, 99], axis=0)
+        every = ({"n": int(applied.size), "p50": round(float(np.percentile(applied, 50)), 3),
+                  "p99": round(float(np.percentile(applied, 99)), 3)} if applied.size else {"n": 0})
         return {
+            "sent_to_applied_every_packet_ms": every,
             "n": int(rows.shape[0]),
             "clock_offset_ms": round(offset_ms, 3),
             "same_clock": self._same_clock,

@@ -115,6 +115,7 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         # The live figures: when the page painted each frame, and the command path hop by hop.
         sync_api.expect(page.locator("#videostat")).to_contain_text("capture→shown", timeout=ms(5))
         sync_api.expect(page.locator("#stages")).to_contain_text("device → PD target", timeout=ms(5))
+        sync_api.expect(page.locator("#stages")).to_contain_text("every packet", timeout=ms(5))  # the robot's own figure
         status = page.request.get(f"http://127.0.0.1:{web_port}/status.json").json()
         shown, path = status["video"]["shown"], status["cockpit"]["command_path"]
         # Stages in order and adding up; how fast they are: bench/bench_video.py, bench/bench_stages.py.

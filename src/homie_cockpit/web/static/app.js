@@ -131,8 +131,11 @@ function showStages(cp) {
   if (!cp || !cp.n) { body.textContent = "-"; return; }
   const rows = Object.entries(cp.stages_ms).map(([k, v]) =>
     `<tr><td>${STAGE_NAMES[k] || k}</td><td>${fmt(v.p50)}</td><td>${fmt(v.p99)}</td></tr>`).join("");
-  body.innerHTML = `<table><tr><th></th><th>p50 ms</th><th>p99 ms</th></tr>${rows}</table>` +
-    `<small>${cp.n} packets, clock offset ${fmt(cp.clock_offset_ms, 3)} ms</small>`;
+  const ev = cp.sent_to_applied_every_packet_ms;
+  const every = ev && ev.n ? `<tr><td>sent → PD target, every packet</td><td>${fmt(ev.p50)}</td><td>${fmt(ev.p99)}</td></tr>` : "";
+  body.innerHTML = `<table><tr><th></th><th>p50 ms</th><th>p99 ms</th></tr>${rows}${every}</table>` +
+    `<small>${cp.n} echoed packets (the newest at each state), ${ev && ev.n ? ev.n : 0} applied; clock offset ` +
+    `${cp.same_clock ? "0 (one clock)" : fmt(cp.clock_offset_ms, 3) + " ms"}</small>`;
 }
 
 function setNoVideo(text) {
