@@ -12,7 +12,6 @@ simulation's real-time factor while the scripts played.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import statistics
@@ -26,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mujoco  # noqa: E402
 
-from bench.machine import describe, machine_info  # noqa: E402
+from bench.loaded import repeat_beside_load, report  # noqa: E402
 from homie_common.keys import RobotKeys  # noqa: E402
 from homie_common.profiles import load_profile  # noqa: E402
 from homie_common.session import ZenohOptions, open_session  # noqa: E402
@@ -110,24 +109,10 @@ def main() -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     world = SharedWorld(load_profile("g1"), HANDOVER, ["g1a", "g1b"])
-    load = [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True) for _ in range(a.load)]
-    runs = []
-    try:
-        for i in range(a.repeat):
-            r = one_run(world, a.timeout)
-            runs.append(r)
-            print(f"run {i + 1}: {'apple in g1b hand' if r['ok'] else 'FAILED'} after {r['seconds']} s, sim at "
-                  f"{r['rtf_median']}x real time (min {r['rtf_min']}), apple at {r['apple']}", flush=True)
-            if not r["ok"]:
-                print(r["tail"])
-    finally:
-        for q in load:
-            q.kill()
-    ok = sum(r["ok"] for r in runs)
-    print(f"handover beside {a.load} busy loops: {ok} of {len(runs)} on {describe(machine_info())}")
-    if a.json:
-        a.json.write_text(json.dumps({"machine": machine_info(), "load": a.load, "succeeded": ok, "runs": runs}, indent=2))
-    return 0 if ok == len(runs) else 1
+    runs = repeat_beside_load(a.repeat, a.load, lambda: one_run(world, a.timeout), lambda r: (
+        f"{'apple in g1b hand' if r['ok'] else 'FAILED'} after {r['seconds']} s, sim at {r['rtf_median']}x real time "
+        f"(min {r['rtf_min']}), apple at {r['apple']}"))
+    return report("handover", a.load, runs, a.json)
 
 
 if __name__ == "__main__":

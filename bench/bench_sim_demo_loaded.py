@@ -11,7 +11,6 @@ the robot's first state (the cockpit's wait) and to the end.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import signal
@@ -22,14 +21,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.machine import describe, machine_info  # noqa: E402
+from bench.loaded import repeat_beside_load, report  # noqa: E402
 from tests.conftest import free_port  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def busy_loops(n: int) -> list[subprocess.Popen]:
-    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True) for _ in range(n)]
 
 
 def one_run(timeout_s: float) -> dict:
@@ -67,24 +62,10 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds one run may take")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
-    load = busy_loops(a.load)
-    runs = []
-    try:
-        for i in range(a.repeat):
-            r = one_run(a.timeout)
-            runs.append(r)
-            print(f"run {i + 1}: {'ok' if r['ok'] else 'FAILED'}, lease after {r['to_lease_s'] or float('nan'):.1f} s, "
-                  f"done after {r['total_s']:.1f} s, {r['sent']} packets", flush=True)
-            if not r["ok"]:
-                print(r["tail"])
-    finally:
-        for q in load:
-            q.kill()
-    ok = sum(r["ok"] for r in runs)
-    print(f"sim-demo beside {a.load} busy loops: {ok} of {len(runs)} succeeded on {describe(machine_info())}")
-    if a.json:
-        a.json.write_text(json.dumps({"machine": machine_info(), "load": a.load, "succeeded": ok, "runs": runs}, indent=2))
-    return 0 if ok == len(runs) else 1
+    runs = repeat_beside_load(a.repeat, a.load, lambda: one_run(a.timeout), lambda r: (
+        f"{'ok' if r['ok'] else 'FAILED'}, lease after {r['to_lease_s'] or float('nan'):.1f} s, done after "
+        f"{r['total_s']:.1f} s, {r['sent']} packets"))
+    return report("sim-demo", a.load, runs, a.json)
 
 
 if __name__ == "__main__":
