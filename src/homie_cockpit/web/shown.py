@@ -23,10 +23,12 @@ class ShownLog:
         self._rows: deque[tuple[float, float, float]] = deque(maxlen=window)
         self.bad_reports = 0
         self.total = 0  # frames the page reported shown, ever: a rate over any span
+        self.pushed_total = 0  # frames sent to the page, ever
         self._lock = threading.Lock()
 
     def pushed(self, seq: int, t_capture_ns: int, t_received_ns: int, t_pushed_ns: int) -> None:
         with self._lock:
+            self.pushed_total += 1
             self._pushed[seq] = (t_capture_ns, t_received_ns, t_pushed_ns)
             while len(self._pushed) > PENDING:
                 self._pushed.popitem(last=False)
@@ -53,9 +55,9 @@ class ShownLog:
         with self._lock:
             rows = np.array(self._rows, dtype=float).reshape(-1, 3)
         if rows.shape[0] == 0:
-            return {"n": 0, "total": self.total}
+            return {"n": 0, "total": self.total, "pushed": self.pushed_total}
         p = np.percentile(rows, [50, 95], axis=0)
         names = ("glass_to_shown", "received_to_shown", "pushed_to_shown")
-        return {"n": int(rows.shape[0]), "total": self.total,
+        return {"n": int(rows.shape[0]), "total": self.total, "pushed": self.pushed_total,
                 **{f"{name}_ms": {"p50": round(float(p[0, i]), 1), "p95": round(float(p[1, i]), 1)}
                    for i, name in enumerate(names)}}
