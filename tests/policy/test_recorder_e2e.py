@@ -178,3 +178,33 @@ def test_no_demonstration_disappears_silently_and_a_late_camera_delays_the_episo
             video.stop()
         states.close()
         r.stop()
+
+
+def test_an_operator_taking_over_from_a_policy_records_an_intervention(tmp_path, port):
+    """DAgger's raw material: a policy (an autonomous source) drives, an operator takes the robot
+    from it and drives; that episode is flagged `homie/intervention` 1, an ordinary one 0."""
+    out, report = tmp_path / "dataset", tmp_path / "r.json"
+    r = robot(port, tmp_path / "robot.log")
+    states = StateRecorder(port)
+    video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
+                 tmp_path / "video.log")
+    try:
+        states.wait_ready(r)
+        rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--json", str(report))
+        time.sleep(scaled(1.0))
+        drive(port, tmp_path, states, "a")  # an operator's own episode
+        assert wait_saved(out, 1), rec.output()
+        policy = cockpit(port, tmp_path / "policy.log", "--input", "script",
+                         str(script(tmp_path, states.arm_pose(), "a", seconds=60)), "--auto", "--source-id", "41")
+        assert states.wait_for(lambda s: s.lease_auto and s.mode == "auto", timeout=20), policy.output()
+        drive(port, tmp_path, states, "b")  # takes the robot from the policy, drives it to b
+        assert rec.wait(timeout=20) == 0, rec.output()
+        policy.stop()
+        rows = [pq.read_table(p).to_pylist()[0] for p in sorted((out / "meta/episodes").glob("chunk-*/file-*.parquet"))]
+        assert [row["homie/intervention"] for row in rows] == [0, 1], rows
+        assert json.loads(report.read_text())["interventions"] == 1
+        assert "an intervention (taken over from a policy)" in rec.output()
+    finally:
+        video.stop()
+        states.close()
+        r.stop()

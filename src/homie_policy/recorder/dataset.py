@@ -91,6 +91,7 @@ class Episode:
     times: np.ndarray | None = None  # [T] when each frame was taken (monotonic s), where known
     success: bool | None = None  # a task scene's verdict when the episode ended (None: no task)
     seed: int | None = None  # the task scene's layout
+    intervention: bool = False  # an operator took the robot over from a policy to record it (DAgger rounds)
 
     @property
     def length(self) -> int:
@@ -165,6 +166,9 @@ class LeRobotWriter:
             self._check_compatible(json.loads(info_path.read_text()))
         self.root.mkdir(parents=True, exist_ok=True)
         self.episodes = self._load_episode_rows()
+        # Every episode row of one dataset has the same columns: a folder recorded before the
+        # column existed is extended without it.
+        self.has_intervention_column = not self.episodes or "homie/intervention" in self.episodes[0]
         self.removed_orphans = self._remove_orphans()
         self._write_summary()
 
@@ -224,6 +228,8 @@ class LeRobotWriter:
                      # homie's own columns: the simulator's verdict (1, 0; -1 where no task ran) and layout
                      "homie/success": -1 if episode.success is None else int(episode.success),
                      "homie/seed": -1 if episode.seed is None else int(episode.seed)}
+        if self.has_intervention_column:
+            row["homie/intervention"] = int(episode.intervention)  # 1: an operator took over from a policy
         loc = _locate(idx)
         row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})

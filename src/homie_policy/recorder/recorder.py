@@ -59,6 +59,7 @@ class RecorderStats:
     saved_frames: int = 0
     robot_seen: bool = False  # a fresh state from the robot arrived at least once
     successes: int = 0  # saved episodes a task scene judged successful
+    interventions: int = 0  # saved episodes an operator drove after taking the robot from a policy
 
 
 class Recorder:
@@ -80,6 +81,10 @@ class Recorder:
         self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
         self._stretch: dict | None = None  # the driving stretch in progress: its start, ticks, frames, skip reasons
+        # Who held the lease at the last state, and when a non-autonomous source last took it from
+        # an autonomous one: the episode that starts after that takeover is an intervention.
+        self._holder: tuple[int | None, bool] = (None, False)
+        self._takeover_at: float | None = None
         self._next_report = 0.0
 
     def _snapshot(self, now: float) -> tuple[bool, tuple[dict, dict] | None]:
@@ -90,6 +95,7 @@ class Recorder:
         self.stats.robot_seen = True
         state = st.value
         self.frames.check(state)
+        self._follow_lease(now, state.lease_holder, state.lease_auto)
         driving = state.mode in self.cfg.segment.modes and state.lease_holder is not None
         if not driving:
             return False, None
@@ -132,6 +138,15 @@ class Recorder:
             self._save(last, self.task_episodes.current)
         return self.stats
 
+    def _follow_lease(self, now: float, holder: int | None, auto: bool) -> None:
+        before_holder, before_auto = self._holder
+        if holder is not None and holder != before_holder:
+            if before_auto and not auto:
+                self._takeover_at = now  # an operator took the robot from a policy
+            else:
+                self._takeover_at = None  # any other new holder starts afresh
+        self._holder = (holder, auto) if holder is not None else (None, before_auto)
+
     def _skipped(self, now: float, why: str) -> None:
         if self._stretch is not None:
             self._stretch["why"][why] = self._stretch["why"].get(why, 0) + 1
@@ -167,6 +182,10 @@ class Recorder:
         asked number of episodes is saved."""
         t0 = time.monotonic()
         task = self.task.of_episode(task_episode)  # a scene's verdict stays latched until its next reset
+        if self._takeover_at is not None and episode.times is not None and episode.times[0] >= self._takeover_at:
+            episode.intervention = True
+            self.stats.interventions += 1
+            self._takeover_at = None  # the next episode is the operator's own, unless it takes over again
         if task is not None:
             episode.success, episode.seed = task.success, task.seed
             self.stats.successes += task.success
@@ -174,6 +193,7 @@ class Recorder:
         self.stats.saved_episodes += 1
         self.stats.saved_frames += episode.length
         verdict = "" if episode.success is None else f", seed {episode.seed}: {'success' if episode.success else 'failed'}"
+        verdict += ", an intervention (taken over from a policy)" if episode.intervention else ""
         log.info("episode %d saved: %d frames (%.1f s) in %.2f s%s", idx, episode.length, episode.length / self.cfg.fps,
                  time.monotonic() - t0, verdict)
         return self.cfg.episodes is not None and self.stats.saved_episodes >= self.cfg.episodes
