@@ -6,13 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import load_config
+from .config import CONFIGS_DIR, load_config
 from .trainer import Trainer
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="homie-train-loco", description=__doc__)
-    p.add_argument("--config", help="training TOML: a file, or a shipped config by name (g1, g1_track, g1_paper, tiny)")
+    shipped = ", ".join(sorted(f.stem for f in CONFIGS_DIR.glob("*.toml")))
+    p.add_argument("--config", help=f"training TOML: a file, or a shipped config by name ({shipped})")
     p.add_argument("--resume", type=Path, metavar="STATE", help="state.pt to continue from (exactly)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's run.out_dir)")
     p.add_argument("--iterations", type=int, help="stop at this iteration count (default: the config's)")
