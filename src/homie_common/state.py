@@ -260,6 +260,14 @@ def check_state_map(m: dict) -> None:
         raise _bad(f"latency with samples lacks {', '.join(LATENCY_KEYS)}")
 
 
+def gravity_xy(quat_wxyz) -> float:
+    """|xy| of the unit gravity vector in the pelvis frame, from a state's IMU quaternion:
+    0 upright, 1 lying on its side or back (the robot's fall detector and the page both read it)."""
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    # Third row of R^T (world z axis expressed in the body frame), negated: gravity direction.
+    return math.hypot(2.0 * (x * z - w * y), 2.0 * (y * z + w * x))
+
+
 # A simulated robot's `loop.rtf` (simulated seconds per wall second) below this is shown as a
 # warning: the world then moves visibly slower than the operator's hands and scripts.
 RTF_WARN_BELOW = 0.9

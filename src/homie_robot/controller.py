@@ -18,18 +18,10 @@ from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
 from homie_robot.motion import Blend
+from homie_common.state import gravity_xy  # noqa: F401 - also imported from here by eval-loco and the sweep
 from homie_common.stats import LatencyLog
 from homie_robot.supervisor import SafetyConfig, Supervisor
 from homie_robot.targets import TargetShaper
-
-
-def gravity_xy(quat_wxyz: np.ndarray) -> float:
-    """|xy| of the unit gravity vector seen in the pelvis frame (0 upright, 1 lying)."""
-    w, x, y, z = quat_wxyz
-    # Third row of R^T (world z axis expressed in the body frame), negated: gravity direction.
-    gx = 2.0 * (x * z - w * y)
-    gy = 2.0 * (y * z + w * x)
-    return float(np.hypot(gx, gy))
 
 
 class Controller:

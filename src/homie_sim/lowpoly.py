@@ -20,8 +20,8 @@ import numpy as np
 from homie_sim.assets import cache_dir
 
 log = logging.getLogger("homie.sim")
-# Per mesh, for the cameras: 63 000 triangles in all, 17 ms a 640x480 frame on llvmpipe
-# where the full 629 000 took 66 ms (2 500: 126 000, 23.5 ms).
+# Per mesh, for the cameras: 77 000 triangles in all, 11.0 ms a 640x480 frame on llvmpipe
+# where the full 629 000 took 53.3 ms (machine idle; bench/bench_fpv_page.py for the page).
 MAX_FACES = 1200
 MESHES_ENV = "HOMIE_CAMERA_MESHES"  # "full": render the full meshes (a GPU draws them in no time)
 _STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])

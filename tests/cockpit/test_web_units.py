@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from homie_cockpit.web.config import WebConfig
-from homie_cockpit.web.server import condition, is_loopback, tilt
-from homie_common.state import RobotState, realtime_note
+from homie_cockpit.web.server import condition, is_loopback
+from homie_common.state import RobotState, gravity_xy, realtime_note
 
 
 def test_web_options():
@@ -33,7 +33,7 @@ def lying_quat() -> np.ndarray:
 
 def test_tilt_and_condition():
     up = RobotState(robot="g1a", t_ns=1, mode="teleop", base_height=0.78, loco=np.array([0, 0, 0, 0.74], np.float32))
-    assert tilt(up.imu_quat) == pytest.approx(0.0) and tilt(lying_quat()) == pytest.approx(1.0)
+    assert gravity_xy(up.imu_quat) == pytest.approx(0.0) and gravity_xy(lying_quat()) == pytest.approx(1.0)
     assert condition(up).startswith("standing (pelvis 0.78")
     up.loco = np.array([0.4, 0, 0, 0.55], np.float32)
     assert condition(up).startswith("squatting, walking")

@@ -14,7 +14,7 @@ import time
 import aiohttp
 import pytest
 
-from homie_cockpit.web.server import tilt
+from homie_common.state import gravity_xy
 from tests.conftest import free_port
 from tests.e2e.procs import cockpit, watched_robot
 from tests.timing import scaled
@@ -59,8 +59,8 @@ def test_estop_fall_standup_and_drive_again(tmp_path, port):
             assert rec.wait_for(lambda s: s.mode == "teleop", timeout=30), f"never drove:\n{c.output()}"
             assert page_action(web_port, "estop")["ok"]
             assert rec.wait_for(lambda s: s.mode == "damping", timeout=5)
-            lying = rec.wait_for(lambda s: tilt(s.imu_quat) > 0.8, timeout=20)
-            assert lying is not None, f"limp, the robot never lay down: tilt {tilt(rec.latest().imu_quat):.2f}"
+            lying = rec.wait_for(lambda s: gravity_xy(s.imu_quat) > 0.8, timeout=20)
+            assert lying is not None, f"limp, the robot never lay down: tilt {gravity_xy(rec.latest().imu_quat):.2f}"
             # Engage would put a robot on the floor in hold and the fall detector straight back in damping.
             reply = page_action(web_port, "engage")
             assert not reply["ok"] and "lying down" in reply["reason"]
@@ -77,7 +77,7 @@ def test_estop_fall_standup_and_drive_again(tmp_path, port):
             upright = []
             while time.monotonic() - t0 < scaled(3):  # it stays up on its own legs, and keeps taking packets
                 s = rec.latest()
-                upright.append((s.mode, round(tilt(s.imu_quat), 2), round(s.base_height, 2)))
+                upright.append((s.mode, round(gravity_xy(s.imu_quat), 2), round(s.base_height, 2)))
                 time.sleep(0.1)
             assert all(m == "teleop" and t < 0.3 and h > 0.65 for m, t, h in upright), upright
             assert rec.latest().counters["accepted"] > accepted0 and rec.latest().lease_holder == 777

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from homie_cockpit.web.server import tilt
+from homie_common.state import gravity_xy
 from homie_common.profiles import load_profile
 from homie_robot.backends.mujoco_sim import MujocoBackend
 from homie_robot.rtf import RealTimeFactor
@@ -25,11 +25,11 @@ def test_a_fallen_robot_stands_up_where_it_lay_and_the_harness_lets_go():
     b.data.qvel[b.robot.free_vadr] = 1.0  # a shove forward, then limp
     limp(b, 3.0)
     lay = b.read()
-    assert tilt(lay.imu_quat) > 0.8 and lay.base_height < 0.4
+    assert gravity_xy(lay.imu_quat) > 0.8 and lay.base_height < 0.4
     x, y = b.data.qpos[b.robot.free_qadr:b.robot.free_qadr + 2].copy()
     b.stand_up(1.0)
     r = b.read()
-    assert tilt(r.imu_quat) < 0.01 and r.base_height > 0.75
+    assert gravity_xy(r.imu_quat) < 0.01 and r.base_height > 0.75
     assert np.allclose(b.data.qpos[b.robot.free_qadr:b.robot.free_qadr + 2], (x, y))
     pr = b.profile
     for _ in range(25):  # 0.5 s: held

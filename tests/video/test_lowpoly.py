@@ -10,7 +10,7 @@ from homie_common.profiles import load_profile
 from homie_sim.assets import CACHE_ENV, model_path
 from homie_sim.lowpoly import decimate, read_stl
 
-pytest.importorskip("fast_simplification", reason="needs fast-simplification (the video extra)")
+pytest.importorskip("fast_simplification", reason="the camera's mesh simplification needs fast-simplification: pip install -e '.[video]'")
 
 
 def test_simplified_meshes_keep_the_robot(tmp_path, monkeypatch):

@@ -21,7 +21,6 @@ import hmac
 import ipaddress
 import json
 import logging
-import math
 import secrets
 import threading
 import time
@@ -33,7 +32,7 @@ from aiohttp import WSMsgType, web
 from homie_drive.driver import Driver
 from homie_cockpit.web.config import NO_TOKEN, RANDOM_TOKEN, WebConfig
 from homie_cockpit.web.shown import ShownLog
-from homie_common.state import RTF_WARN_BELOW, realtime_note, rejections
+from homie_common.state import RTF_WARN_BELOW, gravity_xy, realtime_note, rejections
 
 log = logging.getLogger("homie.cockpit.web")
 NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as if live
@@ -58,15 +57,9 @@ def parse_host_port(text: str) -> tuple[str, int]:
     return host, int(port)
 
 
-def tilt(quat_wxyz) -> float:
-    """|xy| of gravity in the pelvis frame: 0 upright, 1 lying on its side or back."""
-    w, x, y, z = (float(v) for v in quat_wxyz) if len(quat_wxyz) == 4 else (1.0, 0.0, 0.0, 0.0)
-    return math.hypot(2 * (x * z - w * y), 2 * (y * z + w * x))
-
-
 def condition(s) -> str:
     """The robot's own condition in words, as the operator needs it: can it be driven, and if not, what to do."""
-    lying = tilt(s.imu_quat) > LYING_GRAVITY_XY
+    lying = len(s.imu_quat) == 4 and gravity_xy(s.imu_quat) > LYING_GRAVITY_XY
     if s.mode in ("damping", "fallen", "estop"):
         return "lying on the floor: press Stand up (simulation) or stand it up by hand" if lying else \
             "limp (damping): press Engage to drive again"
