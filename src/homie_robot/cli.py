@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
@@ -20,6 +22,7 @@ from homie_sim.scene import all_scenes, get_scene
 from homie_sim.tasks import TASKS
 from homie_robot.backends import BackendOptions, make_backend
 from homie_robot.config import RobotServiceConfig
+from homie_robot.g1dds.config import DdsConfig
 from homie_robot.loco.shipped import resolve_policy
 from homie_robot.supervisor import SafetyConfig
 
@@ -41,7 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = program_parser("homie-robot", "Run a homie robot service (the MuJoCo G1 with --sim).", SUBCOMMANDS)
     p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
     p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
-    p.add_argument("--iface", help="unitree: the network interface on the robot's network (e.g. eth0)")
+    p.add_argument("--dds", action="store_true",
+                   help="with --sim: be a G1 on DDS (rt/lowstate out, rt/lowcmd in, 500 Hz) for any program that "
+                   "drives one, instead of a homie robot service (no Zenoh, no π_loco)")
     p.add_argument(
         "--robot", action="append", metavar="ID",
         help="robot id, the key prefix homie/<robot>/ (default g1a); with --scene, once per robot (default g1a, g1b)",
@@ -68,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_options(p, RobotServiceConfig)
     add_options(p.add_argument_group("safety"), SafetyConfig)
+    add_options(p.add_argument_group("the G1 over DDS (--backend unitree, --sim --dds)"), DdsConfig)
     p.add_argument("-v", "--verbose", action="store_true")
     add_zenoh_args(p, role_default=f"listen on {DEFAULT_ENDPOINT}")
     return p
@@ -88,6 +94,8 @@ def run(argv: list[str]) -> int:
     if backend_name is None:
         print("homie-robot: error: choose --sim (MuJoCo G1) or --backend unitree (the real G1)", file=sys.stderr)
         return 2
+    if args.dds:
+        return run_dds_sim(args, backend_name)
     mark, phases = time.monotonic(), {}  # where start-up time goes (bench/bench_startup.py)
 
     def phase(name: str) -> None:
@@ -113,7 +121,7 @@ def run(argv: list[str]) -> int:
             world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness, task=task, seed=args.seed)
             backends = {r: world.view(r) for r in robots}
         else:
-            backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, interface=args.iface))}
+            backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, dds=from_args(DdsConfig, args)))}
         phase("backend")
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)
@@ -153,6 +161,36 @@ def run(argv: list[str]) -> int:
             b.close()
     log.info("%s: stopped", ", ".join(robots))
     return 1 if failed else 0
+
+
+def run_dds_sim(args: argparse.Namespace, backend: str) -> int:
+    """`--sim --dds`: the MuJoCo G1 behind the G1's DDS topics until Ctrl-C."""
+    from homie_robot.g1dds.simg1 import SimG1
+    from homie_robot.g1dds.transport import DdsNode, SdkMissing
+
+    try:
+        if backend != "sim" or args.scene:
+            raise ValueError("--dds makes the simulated G1 a DDS robot: use it with --sim and without --scene")
+        cfg = from_args(DdsConfig, args)
+        profile = load_profile(from_args(RobotServiceConfig, args).profile)
+        sim = SimG1(profile, DdsNode(cfg.domain, cfg.interface), cfg, harness_always=bool(args.harness))
+    except (AssetError, SdkMissing, ValueError, RuntimeError) as exc:
+        print(f"homie-robot: error: {exc}", file=sys.stderr)
+        return 2
+    shutdown = ShutdownSignal().install()
+    log.info("simulated G1 on DDS domain %d, interface %s: publishing rt/lowstate at %.0f Hz, obeying rt/lowcmd; "
+             "in the harness %s", cfg.domain, cfg.interface or "chosen by CycloneDDS", 1.0 / sim.dt,
+             "always" if sim.harness_always else f"until commanded for {cfg.hang_s:g} s")
+    try:
+        sim.run(shutdown)
+    finally:
+        sim.close()
+    if cfg.json:
+        Path(cfg.json).write_text(json.dumps(sim.summary(), indent=1))
+    c = sim.counters
+    log.info("stopped: %d steps, rt/lowcmd %d taken, %d bad CRC, %d not G1 samples, %d overruns",
+             c.steps, c.commands, c.bad_crc, c.bad_samples, c.overruns)
+    return 0
 
 
 def already_alive(session, robot: str, timeout_s: float = 1.0) -> bool:

@@ -82,6 +82,8 @@ class Controller:
         )
         if holder_cmd is not None and holder_cmd.packet.has(Flag.SOURCE_AUTO):
             self.lease.mark_auto(holder_cmd.packet.source_id)
+        if r.watchdog == "damping" and sup.mode != "damping":  # the backend stopped on its own: say so, and latch it
+            sup.request_damping("the robot's own state stopped coming (backend watchdog)")
         mode = sup.update(now_ns, latest, self.lease.epoch, r.q[pr.arm_idx], gravity_xy(r.imu_quat))
 
         if sup.changed:

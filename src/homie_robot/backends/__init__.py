@@ -6,12 +6,13 @@ backend (the real G1 through its SDK, another simulator) is one module and one r
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
 import numpy as np
 
 from homie_common.profiles import RobotProfile
+from homie_robot.g1dds.config import DdsConfig
 
 
 @dataclass
@@ -26,6 +27,7 @@ class BackendReading:
     sim_time: float
     pelvis_above_feet: float = 0.0  # m, pelvis above the mean of the profile's foot bodies
     base_lin_vel: np.ndarray | None = None  # m/s, world frame, where the backend knows it
+    watchdog: str = ""  # a backend's own stop: "hold" or "damping" when the robot's state stopped coming
 
 
 class RobotBackend(Protocol):
@@ -49,7 +51,7 @@ class RobotBackend(Protocol):
 @dataclass
 class BackendOptions:
     harness: bool = True  # sim only
-    interface: str | None = None  # real robot: the network interface on the G1's network
+    dds: DdsConfig = field(default_factory=DdsConfig)  # the real robot: DDS domain, interface, state watchdog
 
 
 def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
@@ -59,9 +61,10 @@ def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
 
 
 def _make_unitree(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
-    from homie_robot.backends.unitree_g1 import UnitreeG1Backend, load_unitree_sdk
+    from homie_robot.backends.unitree_g1 import UnitreeG1Backend
+    from homie_robot.g1dds.transport import DdsNode
 
-    return UnitreeG1Backend(profile, load_unitree_sdk(), interface=opts.interface)
+    return UnitreeG1Backend(profile, DdsNode(opts.dds.domain, opts.dds.interface), opts.dds)
 
 
 BACKENDS: dict[str, Callable[[RobotProfile, BackendOptions], RobotBackend]] = {
