@@ -323,6 +323,29 @@ def arm_rate(d: dict) -> list[str]:
                     "max (ms)", "device -> sent p99 (ms)", "device -> PD p99, at most (ms)"], rows)]
 
 
+def g1_dds(d: dict) -> list[str]:
+    rows = [[name, num(c["sdk_encode_us"], 1), num(c["homie_encode_us"], 1), num(c["sdk_decode_us"], 1),
+             num(c["homie_decode_us"], 1)] for name, c in d["codec"].items()]
+    rt, ws, sdk = d["round_trip"], d["whole_stack"], d["sdk_client"]
+    legs = [[label, num(rt[key]["p50"] / 1e3, 3), num(rt[key]["p99"] / 1e3, 3)] for key, label in (
+        ("state_leg_us", "rt/lowstate written -> arrived at the client"),
+        ("command_leg_us", "the answer written -> taken by the next physics step (the PD)"),
+        ("round_trip_us", "rt/lowstate written -> its answer at the PD"))]
+    cpu = ws["cpu_core_fraction"]
+    return ["The G1's messages encoded and decoded with their CRC, Unitree's SDK against homie's numpy layouts "
+            "(in-process, µs per message):", "",
+            *table(["message", "SDK encode + CRC", "homie encode + CRC", "SDK decode + CRC", "homie decode + CRC"], rows),
+            "", f"Over loopback DDS: a client written only with Unitree's SDK read `homie-robot --sim --dds`'s "
+            f"rt/lowstate at {num(sdk['lowstate_hz'], 1)} Hz. A client answering each state at once "
+            f"(`bench/g1_dds_echo.py`, {num(rt['states_received_hz'], 1)} Hz received):", "",
+            *table(["leg", "p50 (ms)", "p99 (ms)"], legs), "",
+            f"The whole stack (the DDS simulator, `homie-robot --backend unitree` on the shipped π_loco, a cockpit at "
+            f"500 Hz): the simulator took {num(ws['lowcmd_taken_per_sim_s'], 0)} rt/lowcmd per simulated second "
+            f"({num(ws['sim_steps_per_sim_s'], 0)} physics steps; {ws['bad_crc']} bad CRC); CPU, in cores: simulator "
+            f"{num(cpu['sim'], 2)}, robot service {num(cpu['robot'], 2)}, cockpit {num(cpu['cockpit'], 2)} "
+            "([g1.md](g1.md))."]
+
+
 def handover_loaded(d: dict) -> list[str]:
     runs = d["runs"]
     rows = [[str(i + 1), "in g1b's hand" if r["ok"] else "dropped", num(r["seconds"]),
@@ -376,6 +399,10 @@ NOTES = {
     "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
     "the PD (a newer one came before the next tick), and the figures of the tenth are those of the freshest packet "
     "at each tick. Run to run the physics-rate p99 moved between 1.95 and 2.59 ms.",
+    "g1_dds.json": "Measured 2026-12-21 (session 15) with the training run paused. The command leg is mostly the wait "
+    "for the simulator's next 2 ms physics step, which takes the newest command: of the backend's 500 commands a "
+    "second about 7 % are overtaken by a newer one before a step takes them, as on any motor side that samples its "
+    "input.",
     "handover_loaded.json": "Measured 2026-12-21 beside a π_loco training run as the fourth CPU-bound process (two "
     "per core). Here the two-robot world kept close to real time even so (4.5 ms of physics per 20 ms period); the "
     "simulated clock is what keeps the scripts in step when it does not.",
@@ -420,6 +447,7 @@ SECTIONS = [
      "bench/results/fpv_page.json", fpv_page),
     ("arm_rate.json", "Arm targets at the physics rate", "python bench/bench_arm_rate.py --json "
      "bench/results/arm_rate.json", arm_rate),
+    ("g1_dds.json", "The G1 over DDS", "python bench/bench_g1_dds.py --json bench/results/g1_dds.json", g1_dds),
     ("handover_loaded.json", "The scripted handover on a loaded machine", "python bench/bench_handover_loaded.py "
      "--repeat 5 --load 3 --json bench/results/handover_loaded.json", handover_loaded),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "

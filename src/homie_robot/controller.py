@@ -50,6 +50,10 @@ class Controller:
         self.loco = np.array([0.0, 0.0, 0.0, profile.loco.default_height])
         self.reading: BackendReading = backend.read()
         self._upper = np.concatenate([profile.indices("waist"), profile.arm_idx, profile.hand_idx])
+        # The upper body starts where it is and slews to the default pose: on a real robot whose
+        # arms hang at start-up, not a jump at full gains.
+        self.shaper.current[self._upper] = np.where(np.isfinite(self.reading.q[self._upper]),
+                                                    self.reading.q[self._upper], self.shaper.current[self._upper])
         self._zero_kp = np.zeros(len(profile.joints))
         self._motion: Blend | None = None
         self.locomotion = locomotion  # None: the legs hold the default pose (harness on)

@@ -30,6 +30,9 @@ class DdsConfig:
     json: str | None = field(default=None, metadata=opt(
         "--sim --dds: at exit, write the counters and where the pelvis went to this JSON file",
         flag="--dds-json", metavar="FILE"))
+    trace: bool = field(default=False, metadata=opt(
+        "--sim --dds: also record in --dds-json when each rt/lowstate left and each rt/lowcmd was taken "
+        "(bench/bench_g1_dds.py)", flag="--dds-trace"))
 
     def __post_init__(self) -> None:
         if not 0 <= self.domain <= 232:

@@ -75,6 +75,8 @@ class SimG1:
         self.sim.set_targets(self.q_des, self.kp, self.kd)
         self.pelvis_start = self.data.xpos[self.robot.pelvis].copy()
         self.pelvis_low = float("inf")  # lowest pelvis height since the harness let go
+        self.trace_states: list[tuple[int, int]] = []  # (tick, monotonic ns written), with cfg.trace
+        self.trace_commands: list[tuple[int, float]] = []  # (monotonic ns taken, motor 0's q), with cfg.trace
         self.pelvis_track: list[list[float]] = []  # [sim time, x, y, z] every TRACK_EVERY_S of simulated time
 
     def summary(self) -> dict:
@@ -83,7 +85,8 @@ class SimG1:
         return {**dataclasses.asdict(self.counters), "sim_time_s": float(self.data.time), "hanging": self.hanging,
                 "pelvis_start": self.pelvis_start.tolist(), "pelvis_end": pelvis.tolist(),
                 "pelvis_lowest_free": None if self.pelvis_low == float("inf") else self.pelvis_low,
-                "pelvis_track": self.pelvis_track}
+                "pelvis_track": self.pelvis_track,
+                **({"trace_states": self.trace_states, "trace_commands": self.trace_commands} if self.cfg.trace else {})}
 
     @property
     def hanging(self) -> bool:
@@ -99,6 +102,8 @@ class SimG1:
                 self.counters.bad_crc += 1
             else:
                 self.counters.commands += 1
+                if self.cfg.trace:
+                    self.trace_commands.append((time.monotonic_ns(), float(cmd.get("motor_cmd.q")[0])))
                 motors = self.map.body_motor
                 self._obey(cmd, self.map.body, motors, cmd.get("motor_cmd.mode")[motors] == MOTOR_ENABLED)
                 self.mode_pr = int(cmd.get("mode_pr")[0])
@@ -154,8 +159,11 @@ class SimG1:
         s.set("imu_state.accelerometer", d.sensordata[self._acc_adr:self._acc_adr + 3])
         s.set("imu_state.rpy", _rpy(quat))
         s.set("mode_pr", self.mode_pr)
-        s.set("tick", int(round(d.time * 1000)) & 0xFFFFFFFF)
+        tick = int(round(d.time * 1000)) & 0xFFFFFFFF
+        s.set("tick", tick)
         self._lowstate.write(m.seal(s).tobytes())
+        if self.cfg.trace:
+            self.trace_states.append((tick, time.monotonic_ns()))
         for side, joints in self.map.hands.items():
             h = self._hand_msg[side]
             h.set("motor_state.q", q[joints])
