@@ -161,6 +161,12 @@ def whole_stack(seconds: float) -> dict:
                               "--listen", f"tcp/127.0.0.1:{port}"], stdout=open(tmp / "robot.log", "w"),
                              stderr=subprocess.STDOUT, start_new_session=True)
     rec = StateRecorder(port)
+    from homie_robot.g1dds.topics import LOWCMD
+    from homie_robot.g1dds.transport import DdsNode
+
+    node = DdsNode(domain, "lo")  # a third party on the wire, counting every rt/lowcmd the backend publishes
+    arrivals: list[int] = []
+    node.reader(LOWCMD, "LowCmd_", lambda _data, t_ns: arrivals.append(t_ns), depth=64)
     cockpit = None
     try:
         while rec.latest() is None:
@@ -173,13 +179,15 @@ def whole_stack(seconds: float) -> dict:
                                    stderr=subprocess.STDOUT, start_new_session=True)
         time.sleep(3.0)
         before = json.loads(json.dumps({"sim": cpu_s(s.pid), "robot": cpu_s(robot.pid), "cockpit": cpu_s(cockpit.pid)}))
-        n0, t0 = rec.latest().counters.get("accepted", 0), time.monotonic()
+        n0, t0, a0 = rec.latest().counters.get("accepted", 0), time.monotonic(), len(arrivals)
         time.sleep(seconds)
         dt = time.monotonic() - t0
+        window = np.diff(arrivals[a0:]) / 1e6
         cpu = {k: round((cpu_s(p.pid) - before[k]) / dt, 3) for k, p in (("sim", s), ("robot", robot), ("cockpit", cockpit))}
         accepted = rec.latest().counters.get("accepted", 0) - n0
         modes = sorted({st.mode for st in rec.snapshot()})
     finally:
+        node.close()
         rec.close()
         if cockpit is not None:
             cockpit.terminate()
@@ -187,7 +195,9 @@ def whole_stack(seconds: float) -> dict:
         robot.terminate()
         robot.wait(timeout=30)
         summary = stop(s, tmp)
-    return {"lowcmd_taken_per_sim_s": round(summary["commands"] / summary["sim_time_s"], 1),
+    return {"lowcmd_published_hz": round((len(window) + 1) / dt, 1),
+            "lowcmd_interval_ms": {"p50": pct(window, 50), "p99": pct(window, 99), "max": round(float(window.max()), 3)},
+            "lowcmd_taken_per_sim_s": round(summary["commands"] / summary["sim_time_s"], 1),
             "sim_steps_per_sim_s": round(summary["steps"] / summary["sim_time_s"], 1), "bad_crc": summary["bad_crc"],
             "sim_overruns": summary["overruns"], "cockpit_packets_accepted_per_s": round(accepted / dt, 1),
             "cpu_core_fraction": cpu, "robot_modes_seen": modes,
@@ -215,7 +225,9 @@ def main() -> None:
           f"p99 {rt['round_trip_us']['p99']} us; CPU sim {rt['cpu_core_fraction']['sim']}, "
           f"client {rt['cpu_core_fraction']['echo_client']} of a core")
     ws = result["whole_stack"] = whole_stack(args.seconds)
-    print(f"whole stack: rt/lowcmd taken {ws['lowcmd_taken_per_sim_s']}/s of sim time, physics "
+    print(f"whole stack: rt/lowcmd published at {ws['lowcmd_published_hz']} Hz (interval p50 "
+          f"{ws['lowcmd_interval_ms']['p50']} ms, p99 {ws['lowcmd_interval_ms']['p99']} ms, max "
+          f"{ws['lowcmd_interval_ms']['max']} ms), taken {ws['lowcmd_taken_per_sim_s']}/s of sim time, physics "
           f"{ws['sim_steps_per_sim_s']} steps/s, {ws['sim_overruns']} overruns, bad CRC {ws['bad_crc']}; "
           f"cockpit packets accepted {ws['cockpit_packets_accepted_per_s']}/s; CPU (of a core) {ws['cpu_core_fraction']}")
     if args.json:

@@ -340,7 +340,10 @@ def g1_dds(d: dict) -> list[str]:
             f"(`bench/g1_dds_echo.py`, {num(rt['states_received_hz'], 1)} Hz received):", "",
             *table(["leg", "p50 (ms)", "p99 (ms)"], legs), "",
             f"The whole stack (the DDS simulator, `homie-robot --backend unitree` on the shipped π_loco, a cockpit at "
-            f"500 Hz): the simulator took {num(ws['lowcmd_taken_per_sim_s'], 0)} rt/lowcmd per simulated second "
+            f"500 Hz): the backend published rt/lowcmd at {num(ws['lowcmd_published_hz'], 1)} Hz (interval p50 "
+            f"{num(ws['lowcmd_interval_ms']['p50'], 2)} ms, p99 {num(ws['lowcmd_interval_ms']['p99'], 2)} ms, as a "
+            f"third participant on the wire counted them) and "
+            f"the simulator took {num(ws['lowcmd_taken_per_sim_s'], 0)} rt/lowcmd per simulated second "
             f"({num(ws['sim_steps_per_sim_s'], 0)} physics steps; {ws['bad_crc']} bad CRC); CPU, in cores: simulator "
             f"{num(cpu['sim'], 2)}, robot service {num(cpu['robot'], 2)}, cockpit {num(cpu['cockpit'], 2)} "
             "([g1.md](g1.md))."]

@@ -44,13 +44,17 @@ class SafetyConfig:
     fall_gravity_xy: float = 0.8  # |g_xy| of the unit gravity vector in the pelvis frame
     lease_silence_s: float = field(default=1.0, metadata=opt("the lease lapses after this long without a valid command",
                                                              flag="--lease-silence", unit="s"))
+    start_damped: bool = field(default=False, metadata=opt(
+        "start in damping (kp 0, kd on) until the lease holder engages: the motors only damp, whatever the "
+        "policy or the default pose asks (a first run on hardware)"))
 
 
 class Supervisor:
     def __init__(self, cfg: SafetyConfig) -> None:
         self.cfg = cfg
-        self.mode = "idle"
-        self.reason = "no command yet"
+        self.mode = "damping" if cfg.start_damped else "idle"
+        self.reason = "started in damping (--start-damped): the holder engages to drive" if cfg.start_damped \
+            else "no command yet"
         self.since_ns = 0
         self.changed = False
         self.watchdog_trips = 0

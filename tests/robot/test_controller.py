@@ -159,6 +159,15 @@ def test_gravity_xy_of_attitudes():
     assert gravity_xy(np.array([np.cos(a / 2), 0, np.sin(a / 2), 0])) == pytest.approx(np.sin(a))
 
 
+def test_start_damped_damps_until_engaged(g1):
+    r = Rig(g1, start_damped=True)
+    assert r.tick(5, arms=r.arms()) == "damping" and "--start-damped" in r.ctl.supervisor.reason
+    assert not r.backend.model.actuator_gainprm[r.backend.robot.act, 0].any()  # kp 0 on every motor
+    assert r.ctl.supervisor.request_engage()
+    assert r.tick(1, arms=r.arms()) == "hold"
+    assert r.backend.model.actuator_gainprm[r.backend.robot.act, 0].any()
+
+
 def test_fall_without_harness_goes_to_damping(g1):
     r = Rig(g1)
     r.backend.harness = False

@@ -89,8 +89,10 @@ class DdsNode:
         self._entities.append(w._writer)
         return w
 
-    def reader(self, name: str, type_name: str, on_sample: Callable[[bytes, int], None] | None = None) -> RawReader:
-        r = RawReader(self.participant, self._topic(name, type_name), on_sample)
+    def reader(self, name: str, type_name: str, on_sample: Callable[[bytes, int], None] | None = None,
+               depth: int | None = None) -> RawReader:
+        """`depth`: keep that many samples until taken (default: CycloneDDS's, the newest only)."""
+        r = RawReader(self.participant, self._topic(name, type_name), on_sample, depth)
         self._entities.append(r._reader)
         return r
 
@@ -118,7 +120,7 @@ class RawReader:
     """Takes samples as bytes: polled (`take_newest`), or each handed to `on_sample(data,
     arrival_monotonic_ns)` on CycloneDDS's listener thread."""
 
-    def __init__(self, participant, topic, on_sample: Callable[[bytes, int], None] | None) -> None:
+    def __init__(self, participant, topic, on_sample: Callable[[bytes, int], None] | None, depth: int | None = None) -> None:
         from cyclonedds._clayer import ddspy_take
         from cyclonedds.core import InstanceState, Listener, SampleState, ViewState
         from cyclonedds.sub import DataReader
@@ -126,7 +128,12 @@ class RawReader:
         self._take, self._mask = ddspy_take, SampleState.Any | ViewState.Any | InstanceState.Any
         self._on_sample = on_sample
         listener = Listener(on_data_available=self._available) if on_sample is not None else None
-        self._reader = DataReader(participant, topic, listener=listener)
+        qos = None
+        if depth is not None:
+            from cyclonedds.qos import Policy, Qos
+
+            qos = Qos(Policy.History.KeepLast(depth))
+        self._reader = DataReader(participant, topic, qos=qos, listener=listener)
         self.received = 0
 
     def take_newest(self) -> bytes | None:
@@ -139,6 +146,11 @@ class RawReader:
         return valid[-1] if valid else None
 
     def _available(self, _reader) -> None:
-        data = self.take_newest()
-        if data is not None:
-            self._on_sample(data, time.monotonic_ns())
+        got = self._take(self._reader._ref, self._mask, 64)
+        if isinstance(got, int):
+            return
+        t_ns = time.monotonic_ns()
+        for data, info in got:  # each one, in order: a counting reader with a deep history sees them all
+            if info.valid_data:
+                self.received += 1
+                self._on_sample(data, t_ns)
