@@ -43,6 +43,12 @@ class WaitingPort(PortHandler):
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_timer_ms + 2.0 + self.extra_timeout_ms
 
+    def clearPort(self) -> None:
+        """Drop what has arrived and not been read. dynamixel-sdk 3.8 flushes the output here
+        instead (4.x fixed it); homie's settle after a failed read needs the input gone, on
+        either (LeRobot pins dynamixel-sdk < 3.9)."""
+        self.ser.reset_input_buffer()
+
     def readPort(self, length: int) -> bytes:
         data = self.ser.read(length)
         if data:
