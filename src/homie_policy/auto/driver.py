@@ -27,6 +27,7 @@ from homie_drive.frame import TeleopFrame
 from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
+from homie_policy.auto.lerobot_policy import is_lerobot_checkpoint, load_lerobot
 from homie_policy.auto.train import load_policy
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestStates
@@ -61,7 +62,10 @@ class PolicyInput:
                  device: str = "cpu", threads: int | None = 1) -> None:
         if device == "cpu" and threads:
             torch.set_num_threads(threads)  # two threads on a busy 2-core machine ran 10x slower here
-        self.model, meta = load_policy(checkpoint, device)
+        if is_lerobot_checkpoint(checkpoint):  # LeRobot's own (ACT, Diffusion, ...), trained on a homie dataset
+            self.model, meta = load_lerobot(checkpoint, device)
+        else:
+            self.model, meta = load_policy(checkpoint, device)
         self.device = device
         self.fps = int(meta["fps"])
         self.frames = FrameBuilder(profile)
