@@ -259,6 +259,9 @@ class RobotService:
         if pending is not None:
             self._apply_reset(pending)
         latest, counters = self.controller.tick(time.monotonic_ns())
+        sup = self.controller.supervisor
+        if sup.changed:  # every change of mode in the log too: it is all there is when nobody can see the state
+            log.info("mode %s: %s", sup.mode, sup.reason)
         while self._lease_events:
             self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
         self._publish(self.controller.reading, latest, counters)

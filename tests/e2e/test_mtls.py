@@ -57,12 +57,12 @@ def watcher(robot: Proc, port: int, cfg: Path) -> StateRecorder:
             time.sleep(0.3)
 
 
-def cockpit_run(tmp_path, cfg: Path, name: str) -> tuple[int, str, dict | None]:
+def cockpit_run(tmp_path, cfg: Path, name: str, robot: str = "g1a") -> tuple[int, str, dict | None]:
     script = tmp_path / "s.txt"
     script.write_text("0 left_arm=0,0,0,0.3,0,0,0\n2\n")
     stats = tmp_path / f"{name}.json"
-    c = Proc([console_script("homie-cockpit"), "--zenoh-config", str(cfg), "--input", "script", str(script),
-              "--lease-wait", "3", "--json", str(stats)], tmp_path / f"{name}.log")
+    c = Proc([console_script("homie-cockpit"), "--zenoh-config", str(cfg), "--robot", robot, "--input", "script",
+              str(script), "--lease-wait", "3", "--json", str(stats)], tmp_path / f"{name}.log")
     rc = c.wait(timeout=40)
     return rc, c.output(), json.loads(stats.read_text()) if stats.exists() else None
 

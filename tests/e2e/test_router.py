@@ -7,13 +7,14 @@ import json
 import os
 import re
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
 
 from tests import reaper
-from tests.e2e.procs import Proc, StateRecorder, console_script
-from tests.timing import scaled
+from tests.e2e.procs import ARM_JOINTS, Proc, StateRecorder, console_script
+from tests.timing import scaled, wait_until
 
 pytestmark = pytest.mark.e2e
 
@@ -125,3 +126,72 @@ def test_every_lease_subcommand_through_a_router(tmp_path, port):
         for proc in robots.values():
             proc.stop()
         router.stop()
+
+
+POSE = {"g1a": "left_arm=-0.6,0.3,0.2,0.9,0.3,0.2,-0.2", "g1b": "left_arm=-0.2,0.6,-0.3,1.2,-0.4,-0.3,0.3"}
+
+
+def left_arm(rec: StateRecorder) -> list[float]:
+    q = rec.latest().q
+    return [float(q[rec.joint_names.index(n)]) for n in ARM_JOINTS["left"]]
+
+
+def near(rec: StateRecorder, pose: str, tol: float = 0.05) -> bool:
+    want = [float(x) for x in pose.split("=")[1].split(",")]
+    return rec.joint_names is not None and max(abs(a - b) for a, b in zip(left_arm(rec), want)) < tol
+
+
+def test_a_fleet_through_one_router_holds_when_it_dies_and_drives_again_after(tmp_path, port):
+    """Two robots, two cockpits and a viewer, all clients of one router: each cockpit names
+    only its robot and the router; each robot follows its own operator; the router killed,
+    every robot holds; the router back, the operators drive again without a restart."""
+    endpoint = f"tcp/127.0.0.1:{port}"
+
+    def start_router() -> Proc:
+        return Proc([console_script("homie-router"), "--listen", endpoint], tmp_path / f"router-{time.monotonic_ns()}.log")
+
+    router = start_router()
+    robots = {r: Proc([console_script("homie-robot"), "--sim", "--robot", r, "--policy", "none", "--connect", endpoint],
+                      tmp_path / f"{r}.log") for r in ("g1a", "g1b")}
+    viewer = {r: StateRecorder(port, r) for r in robots}  # the viewer: state of both, through the router
+    cockpits = {}
+    try:
+        for r, proc in robots.items():
+            viewer[r].wait_ready(proc)
+        for r in robots:
+            script = tmp_path / f"{r}.txt"
+            script.write_text(f"0 {viewer[r].arm_pose()}\n2 {POSE[r]}\n300\n")
+            cockpits[r] = Proc([console_script("homie-cockpit"), "--robot", r, "--connect", endpoint, "--input", "script",
+                                str(script)], tmp_path / f"cockpit-{r}.log")
+        for r in robots:
+            assert viewer[r].wait_for(lambda s: s.mode == "teleop", timeout=30), cockpits[r].output()
+            assert wait_until(lambda r=r: near(viewer[r], POSE[r]), 20), (r, left_arm(viewer[r]))
+        holders = {r: viewer[r].latest().lease_holder for r in robots}
+        assert holders["g1a"] != holders["g1b"]  # each robot its own operator
+        for r in robots:
+            rejected = viewer[r].latest().counters.get("rejected", {})
+            assert not rejected.get("not_owner"), (r, rejected)  # no packet of the other cockpit reached it
+        router.p.kill()  # the router dies: every robot loses its operator
+        router.p.wait(timeout=scaled(10))
+        for r, proc in robots.items():
+            assert wait_until(lambda r=r: held(tmp_path / f"{r}.log"), 15), proc.output()
+        router = start_router()
+        for r in robots:
+            assert viewer[r].wait_for(lambda s: s.mode == "teleop", timeout=60), (
+                f"{r} never driven again:\n{cockpits[r].output()[-3000:]}\n{robots[r].output()[-3000:]}")
+            assert near(viewer[r], POSE[r])
+    finally:
+        for c in cockpits.values():
+            c.stop()
+        for rec in viewer.values():
+            rec.close()
+        for proc in robots.values():
+            proc.stop()
+        router.stop()
+
+
+def held(log: Path) -> bool:
+    """The robot's log says it went to hold for want of commands after driving (its state
+    cannot be seen while the router is down)."""
+    after = log.read_text(errors="replace").rsplit("mode teleop:", 1)[-1]
+    return "mode hold: no valid command" in after
