@@ -28,6 +28,11 @@ class ZenohOptions:
     config_file: Path | None = None
     scouting: bool = False
     listen_nowhere: bool = False  # no listen endpoint at all (not Zenoh's default of a random port)
+    # "peer" (the default): processes that meet through a robot or a router also link to each
+    # other directly (each listens on a random port, and gossip tells the others), so they go
+    # on talking when what they connected to goes away. "client": only through what it connects
+    # to, as a fleet behind homie-router should (its access list then sees every message).
+    mode: str = "peer"
 
     @classmethod
     def from_args(
@@ -39,6 +44,7 @@ class ZenohOptions:
             listen=list(args.listen or []),
             config_file=args.zenoh_config,
             scouting=args.scout,
+            mode=getattr(args, "zenoh_mode", None) or "peer",
         )
         if opts.config_file is None:
             if not opts.connect and default_connect:
@@ -65,6 +71,9 @@ def add_zenoh_args(parser: argparse.ArgumentParser, *, role_default: str) -> Non
     g.add_argument("--listen", action="append", metavar="ENDPOINT", help="endpoint to listen on, repeatable")
     g.add_argument("--zenoh-config", type=Path, metavar="FILE", help="Zenoh JSON5 config; flags override it")
     g.add_argument("--scout", action="store_true", help="enable multicast scouting (off by default: unreliable on Wi-Fi)")
+    g.add_argument("--zenoh-mode", choices=("peer", "client"),
+                   help="peer (default): also link directly to the processes met through --connect; client: talk "
+                        "only through what --connect names (a fleet behind homie-router)")
 
 
 class SessionError(RuntimeError):
@@ -81,10 +90,12 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
             raise SessionError(f"zenoh config {opts.config_file}: {exc}") from exc
     else:
         cfg = zenoh.Config()
-        cfg.insert_json5("mode", '"peer"')
+        cfg.insert_json5("mode", json.dumps(opts.mode))
     if opts.config_file is None or opts.scouting:
         cfg.insert_json5("scouting/multicast/enabled", json.dumps(opts.scouting))
-    if opts.listen_nowhere:
+    if opts.config_file is not None and opts.mode != "peer":
+        cfg.insert_json5("mode", json.dumps(opts.mode))
+    if opts.listen_nowhere or opts.mode == "client":
         cfg.insert_json5("listen/endpoints", "[]")
     for flag, endpoints in (("--connect", opts.connect), ("--listen", opts.listen)):
         if not endpoints:

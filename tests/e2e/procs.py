@@ -99,8 +99,9 @@ def watched_robot(port: int, log: Path, *extra: str):
 class StateRecorder:
     """Records every state message with its arrival time (wall clock, ns)."""
 
-    def __init__(self, port: int, robot_id: str = "g1a", config_file: Path | None = None) -> None:
-        opts = ZenohOptions(config_file=config_file) if config_file else ZenohOptions(connect=[f"tcp/127.0.0.1:{port}"])
+    def __init__(self, port: int, robot_id: str = "g1a", config_file: Path | None = None, mode: str = "peer") -> None:
+        opts = ZenohOptions(config_file=config_file) if config_file else \
+            ZenohOptions(connect=[f"tcp/127.0.0.1:{port}"], mode=mode)
         self.session = open_session(opts)
         self.states: list[tuple[int, RobotState]] = []
         self.joint_names: list[str] | None = None

@@ -148,12 +148,15 @@ def test_a_fleet_through_one_router_holds_when_it_dies_and_drives_again_after(tm
     endpoint = f"tcp/127.0.0.1:{port}"
 
     def start_router() -> Proc:
-        return Proc([console_script("homie-router"), "--listen", endpoint], tmp_path / f"router-{time.monotonic_ns()}.log")
+        proc = Proc([console_script("homie-router"), "--listen", endpoint], tmp_path / f"router-{time.monotonic_ns()}.log")
+        assert wait_until(lambda: port in listening_ports(proc.p.pid), 20), proc.output()  # clients need it up to start
+        return proc
 
     router = start_router()
-    robots = {r: Proc([console_script("homie-robot"), "--sim", "--robot", r, "--policy", "none", "--connect", endpoint],
+    client = ["--connect", endpoint, "--zenoh-mode", "client"]  # everyone through the router, nobody linked directly
+    robots = {r: Proc([console_script("homie-robot"), "--sim", "--robot", r, "--policy", "none", *client],
                       tmp_path / f"{r}.log") for r in ("g1a", "g1b")}
-    viewer = {r: StateRecorder(port, r) for r in robots}  # the viewer: state of both, through the router
+    viewer = {r: StateRecorder(port, r, mode="client") for r in robots}  # the viewer: state of both, through the router
     cockpits = {}
     try:
         for r, proc in robots.items():
@@ -161,8 +164,8 @@ def test_a_fleet_through_one_router_holds_when_it_dies_and_drives_again_after(tm
         for r in robots:
             script = tmp_path / f"{r}.txt"
             script.write_text(f"0 {viewer[r].arm_pose()}\n2 {POSE[r]}\n300\n")
-            cockpits[r] = Proc([console_script("homie-cockpit"), "--robot", r, "--connect", endpoint, "--input", "script",
-                                str(script)], tmp_path / f"cockpit-{r}.log")
+            cockpits[r] = Proc([console_script("homie-cockpit"), "--robot", r, *client, "--input", "script", str(script)],
+                               tmp_path / f"cockpit-{r}.log")
         for r in robots:
             assert viewer[r].wait_for(lambda s: s.mode == "teleop", timeout=30), cockpits[r].output()
             assert wait_until(lambda r=r: near(viewer[r], POSE[r]), 20), (r, left_arm(viewer[r]))
@@ -175,10 +178,14 @@ def test_a_fleet_through_one_router_holds_when_it_dies_and_drives_again_after(tm
         router.p.wait(timeout=scaled(10))
         for r, proc in robots.items():
             assert wait_until(lambda r=r: held(tmp_path / f"{r}.log"), 15), proc.output()
+        epochs = {r: viewer[r].latest().lease_epoch for r in robots}
+        restarted_ns = time.time_ns()
         router = start_router()
         for r in robots:
-            assert viewer[r].wait_for(lambda s: s.mode == "teleop", timeout=60), (
-                f"{r} never driven again:\n{cockpits[r].output()[-3000:]}\n{robots[r].output()[-3000:]}")
+            again = viewer[r].wait_for(lambda s: s.t_ns > restarted_ns and s.mode == "teleop", timeout=60)
+            assert again, f"{r} never driven again:\n{cockpits[r].output()[-3000:]}\n{robots[r].output()[-3000:]}"
+            assert again.lease_epoch > epochs[r]  # the lease lapsed in the silence; the operator took it again
+            assert "mode engaging" in robots[r].output().rsplit("mode hold: no valid command", 1)[-1]  # the gate again
             assert near(viewer[r], POSE[r])
     finally:
         for c in cockpits.values():
