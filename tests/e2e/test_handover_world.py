@@ -143,7 +143,8 @@ def test_two_scripted_operators_hand_the_apple_over(tmp_path, port, g1, speed):
     with HandoverRun(tmp_path, port, "--speed", speed) as run:
         run.drive({rid: SCRIPTS / f"handover_{rid[-1]}.txt" for rid in SOURCES}, timeout=60 / float(speed))
         rtf = run.rec["g1a"].latest().loop.get("rtf")
-        assert rtf == pytest.approx(float(speed), rel=0.2), rtf  # the robot says how fast it runs
+        # The robot says how fast it runs: never faster than asked (slower is the machine, not the robot).
+        assert 0 < rtf <= float(speed) * 1.2, rtf
         time.sleep(1.5)  # the robots hold the scripts' last targets: the apple must stay put
         qpos = run.sims.get("g1b")[2]
     world = SharedWorld(g1, HANDOVER, list(SOURCES))

@@ -145,8 +145,8 @@ class RawReader:
         self.received += len(valid)
         return valid[-1] if valid else None
 
-    def _available(self, _reader) -> None:
-        got = self._take(self._reader._ref, self._mask, 64)
+    def _available(self, reader) -> None:
+        got = self._take(reader._ref, self._mask, 64)  # the listener's own reader: it may fire before __init__ ends
         if isinstance(got, int):
             return
         t_ns = time.monotonic_ns()
