@@ -43,7 +43,9 @@ SUBCOMMANDS = {
 def build_parser() -> argparse.ArgumentParser:
     p = program_parser("homie-robot", "Run a homie robot service (the MuJoCo G1 with --sim).", SUBCOMMANDS)
     p.add_argument("--sim", action="store_true", help="drive the MuJoCo G1 instead of hardware (= --backend sim)")
-    p.add_argument("--backend", choices=("sim", "unitree"), help="sim: MuJoCo G1; unitree: the real G1 via unitree_sdk2py")
+    p.add_argument("--backend", choices=("sim", "unitree", "kinematic"),
+                   help="sim: MuJoCo G1; unitree: the real G1 over DDS; kinematic: no physics, joints follow their "
+                        "targets (network scale tests only)")
     p.add_argument("--dds", action="store_true",
                    help="with --sim: be a G1 on DDS (rt/lowstate out, rt/lowcmd in, 500 Hz) for any program that "
                    "drives one, instead of a homie robot service (no Zenoh, no π_loco)")

@@ -67,9 +67,16 @@ def _make_unitree(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
     return UnitreeG1Backend(profile, DdsNode(opts.dds.domain, opts.dds.interface), opts.dds)
 
 
+def _make_kinematic(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
+    from homie_robot.backends.kinematic import KinematicBackend
+
+    return KinematicBackend(profile)
+
+
 BACKENDS: dict[str, Callable[[RobotProfile, BackendOptions], RobotBackend]] = {
     "sim": _make_sim,
     "unitree": _make_unitree,
+    "kinematic": _make_kinematic,  # no physics: network scale tests (bench/bench_fleet_scale.py)
 }
 
 
