@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -109,11 +110,13 @@ def one(n: int, seconds: float, rate: float) -> dict:
             counts0 = dict(viewer.count)
         cpu0 = {"router": cpu_s(router.pid), "robots": sum(cpu_s(p.pid) for p in robots),
                 "cockpits": sum(cpu_s(p.pid) for p in cockpits)}
-        t0 = time.monotonic()
+        t0, children0 = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN)
         for c in cockpits:
             c.wait(timeout=seconds + 120)
         dt = time.monotonic() - t0
-        cpu = {"router": cpu_s(router.pid) - cpu0["router"], "robots": sum(cpu_s(p.pid) for p in robots) - cpu0["robots"]}
+        children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the cockpits, reaped: their whole run
+        cpu = {"router": cpu_s(router.pid) - cpu0["router"], "robots": sum(cpu_s(p.pid) for p in robots) - cpu0["robots"],
+               "cockpits": children.ru_utime + children.ru_stime - children0.ru_utime - children0.ru_stime - cpu0["cockpits"]}
         time.sleep(1.0)  # the last states
         with viewer._lock:
             counts = {r: viewer.count[r] - counts0.get(r, 0) for r in ids}
@@ -134,7 +137,7 @@ def one(n: int, seconds: float, rate: float) -> dict:
             "command_p99_ms_median": round(float(np.nanmedian(p99)), 3),
             "command_p50_ms_median": round(float(np.nanmedian(p50)), 3),
             "delivery_worst": round(float(min(delivery)), 5), "state_hz_min": round(min(counts.values()) / dt, 1),
-            "cpu_core_fraction": {"router": round(cpu["router"] / dt, 3), "robots": round(cpu["robots"] / dt, 3)}}
+            "cpu_core_fraction": {k: round(v / dt, 3) for k, v in cpu.items()}}
 
 
 def plot(results: list[dict], path: Path) -> None:
@@ -149,6 +152,7 @@ def plot(results: list[dict], path: Path) -> None:
     a.plot(ns, [r["command_p99_ms_median"] for r in results], "s-", label="p99, median robot")
     a.plot(ns, [r["command_p50_ms_median"] for r in results], "^-", label="p50, median robot")
     a.axhline(2 * results[0]["command_p99_ms_worst"], color="grey", ls="--", label="2x the N=1 p99")
+    a.set_yscale("log")
     a.set_xlabel("robots (one cockpit each, 250 Hz)")
     a.set_ylabel("command sent -> received (ms)")
     a.legend()
@@ -178,7 +182,8 @@ def main() -> None:
         print(f"N={n:2d}: command sent->received p50 {r['command_p50_ms_median']} ms (median robot), p99 "
               f"{r['command_p99_ms_median']} ms (median) / {r['command_p99_ms_worst']} ms (worst); delivery worst "
               f"{100 * r['delivery_worst']:.3f} %; state >= {r['state_hz_min']} Hz per robot; CPU router "
-              f"{r['cpu_core_fraction']['router']}, robots {r['cpu_core_fraction']['robots']} cores", flush=True)
+              f"{r['cpu_core_fraction']['router']}, robots {r['cpu_core_fraction']['robots']}, cockpits "
+              f"{r['cpu_core_fraction']['cockpits']} cores", flush=True)
     out = {"machine": info, "rate_hz": args.rate, "seconds": args.seconds, "results": results}
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1) + "\n")

@@ -349,6 +349,24 @@ def g1_dds(d: dict) -> list[str]:
             "([g1.md](g1.md))."]
 
 
+def fleet_scale(d: dict) -> list[str]:
+    rows = []
+    for r in d["results"]:
+        cpu = r["cpu_core_fraction"]
+        rows.append([str(r["robots"]), num(r["command_p50_ms_median"], 2), num(r["command_p99_ms_median"], 2),
+                     num(r["command_p99_ms_worst"], 2), pct(r["delivery_worst"], 2), num(r["state_hz_min"], 1),
+                     num(cpu["router"], 2), num(cpu["robots"], 2), num(cpu.get("cockpits", float("nan")), 2)])
+    return [f"N robots (`--backend kinematic`: the whole robot service without physics), each driven by its own "
+            f"cockpit at {num(d['rate_hz'], 0)} Hz for {num(d['seconds'], 0)} s, and one viewer of every state, all "
+            "Zenoh clients of one `homie-router` on this machine ([networking.md](networking.md)). Command figures "
+            "are the cockpits' echo-based sent -> received; delivery is the packets a robot accepted over those its "
+            "cockpit sent.", "",
+            *table(["robots", "p50 median robot (ms)", "p99 median robot (ms)", "p99 worst robot (ms)",
+                    "delivery, worst robot", "state rate, slowest robot (Hz)", "CPU router (cores)",
+                    "CPU robot services", "CPU cockpits"], rows),
+            "", "![command latency and delivery against the number of robots](../bench/results/fleet_scale.png)"]
+
+
 def handover_loaded(d: dict) -> list[str]:
     runs = d["runs"]
     rows = [[str(i + 1), "in g1b's hand" if r["ok"] else "dropped", num(r["seconds"]),
@@ -402,7 +420,14 @@ NOTES = {
     "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
     "the PD (a newer one came before the next tick), and the figures of the tenth are those of the freshest packet "
     "at each tick. Run to run the physics-rate p99 moved between 1.95 and 2.59 ms.",
-    "g1_dds.json": "Measured 2026-12-21 (session 15) with the training run paused. The command leg is mostly the wait "
+    "fleet_scale.json": "Measured 2026-12-21 (session 15) with the training run paused. Each robot and its "
+    "cockpit cost about 0.2 of a core together (robot service 0.1, cockpit at 250 Hz 0.1), the router about 0.02 "
+    "per robot: at 8 robots the two cores are full, and the queueing is what the latency shows; the router itself "
+    "is not the limit. A machine that keeps every robot within 2x of one robot needs roughly a quarter of a core "
+    "per robot and cockpit, with headroom: 8 robots want 4 cores or more.",
+    "g1_dds.json": "Measured 2026-12-21 (session 15) with the training run paused, in a slow spell of this shared "
+    "machine: an hour earlier the same codec measured 13 and 11 µs (homie) against 499 and 270 µs (SDK) for the "
+    "encodes, and the whole stack 0.27 / 0.44 / 0.12 cores. The command leg is mostly the wait "
     "for the simulator's next 2 ms physics step, which takes the newest command: of the backend's 500 commands a "
     "second about 7 % are overtaken by a newer one before a step takes them, as on any motor side that samples its "
     "input.",
@@ -451,6 +476,8 @@ SECTIONS = [
     ("arm_rate.json", "Arm targets at the physics rate", "python bench/bench_arm_rate.py --json "
      "bench/results/arm_rate.json", arm_rate),
     ("g1_dds.json", "The G1 over DDS", "python bench/bench_g1_dds.py --json bench/results/g1_dds.json", g1_dds),
+    ("fleet_scale.json", "A fleet through one router", "python bench/bench_fleet_scale.py --json "
+     "bench/results/fleet_scale.json --plot bench/results/fleet_scale.png", fleet_scale),
     ("handover_loaded.json", "The scripted handover on a loaded machine", "python bench/bench_handover_loaded.py "
      "--repeat 5 --load 3 --json bench/results/handover_loaded.json", handover_loaded),
     ("chaos.json", "Chaos soak", "python bench/bench_chaos.py --minutes 10 --json bench/results/chaos.json "

@@ -146,7 +146,12 @@ class RawReader:
         return valid[-1] if valid else None
 
     def _available(self, reader) -> None:
-        got = self._take(reader._ref, self._mask, 64)  # the listener's own reader: it may fire before __init__ ends
+        # The listener can fire while the reader is being made, before the binding knows the entity
+        # (`reader` None) and before __init__ has it: those samples wait in the reader for the next call.
+        reader = reader if reader is not None else getattr(self, "_reader", None)
+        if reader is None:
+            return
+        got = self._take(reader._ref, self._mask, 64)
         if isinstance(got, int):
             return
         t_ns = time.monotonic_ns()
