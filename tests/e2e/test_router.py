@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests import reaper
+from tests.conftest import free_port
 from tests.e2e.procs import ARM_JOINTS, Proc, StateRecorder, console_script
 from tests.timing import scaled, wait_until
 
@@ -202,3 +203,36 @@ def held(log: Path) -> bool:
     cannot be seen while the router is down)."""
     after = log.read_text(errors="replace").rsplit("mode teleop:", 1)[-1]
     return "mode hold: no valid command" in after
+
+
+def test_two_routers_bridge_two_networks(tmp_path, port):
+    """A robot on router A's network, its cockpit on router B's, B connected to A: the
+    cockpit finds the robot by name across the bridge and drives it."""
+    a, b = f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{free_port()}"
+    b_port = int(b.rsplit(":", 1)[1])
+    router_a = Proc([console_script("homie-router"), "--listen", a], tmp_path / "router-a.log")
+    router_b = Proc([console_script("homie-router"), "--listen", b, "--connect", a], tmp_path / "router-b.log")
+    robot = None
+    try:
+        assert wait_until(lambda: port in listening_ports(router_a.p.pid), 20), router_a.output()
+        assert wait_until(lambda: b_port in listening_ports(router_b.p.pid), 20), router_b.output()
+        robot = Proc([console_script("homie-robot"), "--sim", "--policy", "none", "--connect", a, "--zenoh-mode", "client"],
+                     tmp_path / "robot.log")
+        seen = StateRecorder(b_port, mode="client")  # on B's side
+        try:
+            seen.wait_ready(robot)
+            script = tmp_path / "s.txt"
+            script.write_text(f"0 {seen.arm_pose()}\n2 {POSE['g1a']}\n5\n")
+            c = Proc([console_script("homie-cockpit"), "--connect", b, "--zenoh-mode", "client", "--input", "script",
+                      str(script)], tmp_path / "cockpit.log")
+            assert c.wait(60) == 0, c.output()
+            assert seen.wait_for(lambda s: s.counters.get("accepted", 0) > 500 and s.mode == "hold", timeout=10), \
+                seen.latest()
+            assert near(seen, POSE["g1a"])
+        finally:
+            seen.close()
+    finally:
+        if robot is not None:
+            robot.stop()
+        router_b.stop()
+        router_a.stop()
