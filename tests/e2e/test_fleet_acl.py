@@ -11,11 +11,9 @@ import pytest
 pytest.importorskip("cryptography", reason="homie-certs needs the security extra")
 
 from homie_certs.fleet import load_fleet, make_fleet  # noqa: E402
-from homie_common.keys import RobotKeys  # noqa: E402
-from homie_common.packet import ALL_VALID, CommandPacket, encode  # noqa: E402
 from homie_common.session import SessionError  # noqa: E402
 from tests.e2e.procs import Proc, StateRecorder, console_script  # noqa: E402
-from tests.e2e.test_mtls import cockpit_run  # noqa: E402
+from tests.e2e.test_mtls import cockpit_run, send_unleased_commands  # noqa: E402
 from tests.timing import scaled  # noqa: E402
 
 pytestmark = pytest.mark.e2e
@@ -63,13 +61,7 @@ def test_an_operator_drives_its_robot_watches_another_and_cannot_touch_it(tmp_pa
         rc, out, _ = cockpit_run(tmp_path, lab / "cockpit-a.json5", "a-on-g1b", robot="g1b")
         assert rc == 3, out
         # nor move it: packets on g1b's command key from cockpit-a's session are dropped at the router
-        packet = encode(CommandPacket(flags=int(ALL_VALID), source_id=77, lease_epoch=0, seq=1, t_send_ns=time.time_ns(),
-                                      loco=(0.0, 0.0, 0.0, 0.74)))
-        pub = a_sees_g1b.session.declare_publisher(RobotKeys("g1b").cmd)
-        for _ in range(50):
-            pub.put(packet)
-            time.sleep(0.005)
-        time.sleep(scaled(0.5))
+        send_unleased_commands(a_sees_g1b.session, "g1b")
         c = g1b_truth.latest().counters
         assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0, c  # never reached its validation
         assert g1b_truth.latest().lease_holder is None

@@ -67,6 +67,18 @@ def cockpit_run(tmp_path, cfg: Path, name: str, robot: str = "g1a") -> tuple[int
     return rc, c.output(), json.loads(stats.read_text()) if stats.exists() else None
 
 
+def send_unleased_commands(session, robot: str, n: int = 50) -> None:
+    """`n` valid-looking command packets on `robot`'s key from `session`, then long enough for
+    them to have arrived, were they let through."""
+    packet = encode(CommandPacket(flags=int(ALL_VALID), source_id=77, lease_epoch=0, seq=1, t_send_ns=time.time_ns(),
+                                  loco=(0.0, 0.0, 0.0, 0.74)))
+    pub = session.declare_publisher(RobotKeys(robot).cmd)
+    for _ in range(n):
+        pub.put(packet)
+        time.sleep(0.005)
+    time.sleep(scaled(0.5))
+
+
 def test_only_certificates_from_the_lab_ca_reach_the_robot(tmp_path, port, certs):
     robot_cfg = localize("robot-mtls.json5", tmp_path / "robot.json5", port, certs)
     robot = Proc([console_script("homie-robot"), "--sim", "--zenoh-config", str(robot_cfg)], tmp_path / "robot.log")
@@ -107,13 +119,7 @@ def test_access_control_lets_operators_drive_and_viewers_only_watch(tmp_path, po
         rec.wait_ready(robot)
         rc, out, _ = cockpit_run(tmp_path, viewer_cfg, "viewer")
         assert rc == 3, out  # its lease request never reaches the robot: no answer
-        packet = encode(CommandPacket(flags=int(ALL_VALID), source_id=77, lease_epoch=0, seq=1, t_send_ns=time.time_ns(),
-                                      loco=(0.0, 0.0, 0.0, 0.74)))
-        pub = rec.session.declare_publisher(RobotKeys("g1a").cmd)
-        for _ in range(50):
-            pub.put(packet)
-            time.sleep(0.005)
-        time.sleep(scaled(0.5))  # long enough for them to have arrived, were they let through
+        send_unleased_commands(rec.session, "g1a")
         c = rec.latest().counters
         assert c["accepted"] == 0 and sum(c["rejected"].values()) == 0  # dropped before validation
         # Nor does a state message it forges reach anyone: state comes only from the robot itself.
