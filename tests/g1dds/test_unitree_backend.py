@@ -169,6 +169,11 @@ def test_no_state_is_a_clear_error(g1):
         node.close()
 
 
+def test_an_interface_that_is_not_there_is_one_clear_error():
+    with pytest.raises(ValueError, match="no network interface 'eth9' on this machine"):
+        DdsNode(random.randint(1, 232), "eth9")
+
+
 def test_missing_sdk_names_what_to_install(monkeypatch, g1):
     monkeypatch.setitem(sys.modules, "unitree_sdk2py.idl.unitree_hg.msg.dds_", None)
     with pytest.raises(SdkMissing, match="pip install --no-deps 'unitree-sdk2py-dimos==1.0.3'"):

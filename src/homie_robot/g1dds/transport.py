@@ -12,6 +12,7 @@ in a process.
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -57,6 +58,8 @@ class DdsNode:
 
         if not 0 <= domain <= 232:
             raise ValueError(f"DDS domain id must be 0-232, got {domain}")
+        if interface is not None and interface not in (names := [n for _, n in socket.if_nameindex()]):
+            raise ValueError(f"no network interface {interface!r} on this machine (there are: {', '.join(names)})")
         with _domains_lock:
             held = _domains.get(domain)
             if held is None:
