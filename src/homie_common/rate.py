@@ -1,9 +1,8 @@
 """A fixed-rate loop on an absolute schedule that counts its overruns.
 
 Sleeping a fixed period drifts by the work time; scheduling against absolute deadlines
-does not. A tick that starts more than one period late (or `catch_up` periods) is an overrun: it
-is counted and the schedule restarts from now, so a stall never causes a long burst of
-catch-up ticks.
+does not. A tick that starts more than one period late is an overrun: it is counted and
+the schedule restarts from now, so a stall never causes a burst of catch-up ticks.
 """
 
 from __future__ import annotations
@@ -21,17 +20,9 @@ class RateStats:
 
 
 class RateLoop:
-    """`catch_up`: how many periods late a tick may start and still keep the schedule (the
-    next ticks then come at once until it is met again). 1, the default: a control loop, for
-    which a burst is worse than a lost tick; a video source catches up a slow frame or two
-    so that the rate it was asked for is the rate it delivers."""
-
-    def __init__(self, hz: float, stop: threading.Event | None = None, catch_up: int = 1) -> None:
+    def __init__(self, hz: float, stop: threading.Event | None = None) -> None:
         if not hz > 0:
             raise ValueError(f"rate must be positive, got {hz}")
-        if catch_up < 1:
-            raise ValueError(f"catch_up must be at least 1 period, got {catch_up}")
-        self.catch_up = catch_up
         self.period_ns = int(round(1e9 / hz))
         self.stop = stop or threading.Event()
         self.stats = RateStats()
@@ -48,7 +39,7 @@ class RateLoop:
         if self._next_ns is None:
             self._next_ns = now
         late = now - self._next_ns
-        if late > self.catch_up * self.period_ns:
+        if late > self.period_ns:
             self.stats.overruns += 1
             self.stats.max_late_ns = max(self.stats.max_late_ns, late)
             self._next_ns = now

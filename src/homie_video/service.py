@@ -60,9 +60,7 @@ class VideoService:
         self.stats = CaptureStats()
         self.error: SourceError | None = None
         self.status_every_s = status_every_s
-        # A slow frame (the renderer sharing two cores with the robot) is caught up, up to three
-        # periods late, instead of lost: the page gets the rate asked for, not a little less.
-        self._loop = RateLoop(cfg.fps, stop=shutdown.event, catch_up=3)
+        self._loop = RateLoop(cfg.fps, stop=shutdown.event)
         self._read_ns: list[int] = []
         self._t0 = time.monotonic()
 

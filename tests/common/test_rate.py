@@ -19,23 +19,6 @@ def test_stall_is_counted_as_one_overrun_without_catch_up_burst():
     assert loop.stats.ticks == 3
 
 
-def test_catch_up_keeps_the_schedule_after_a_slow_tick(monkeypatch):
-    """A video source's loop: a tick two periods late is made up at once, so no frame is
-    lost; past `catch_up` periods it is an overrun as before. On a fake clock: exact."""
-    now = [0]
-    monkeypatch.setattr(time, "monotonic_ns", lambda: now[0])
-    loop = RateLoop(100.0, catch_up=3)  # 10 ms periods
-    loop.wait()  # tick 1 at 0, next due at 10 ms
-    now[0] = 25_000_000  # a slow frame: 15 ms late for the tick due at 10 ms
-    loop.wait()
-    assert loop.stats.overruns == 0
-    loop.wait()  # due at 20 ms, already past: no sleep, the schedule is kept
-    assert loop.stats.ticks == 3 and loop._next_ns == 30_000_000
-    now[0] = 80_000_000  # 50 ms late for the tick due at 30 ms: more than 3 periods
-    loop.wait()
-    assert loop.stats.overruns == 1 and loop._next_ns == 90_000_000
-
-
 def test_stop_event_ends_wait():
     stop = threading.Event()
     loop = RateLoop(0.5, stop=stop)
