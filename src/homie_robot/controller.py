@@ -163,22 +163,15 @@ class Controller:
         self.applied_log.add(cmd.t_applied_ns - cmd.packet.t_send_ns)
 
     def _fresh(self) -> AcceptedCommand | None:
-        """The next packet to apply, if it may drive now (teleop or auto, the engaged holder's):
-        the newest, or, when two arrived since the last physics step, the older of them first
-        (the newest follows at the next step, 2 ms on), so a 500 Hz cockpit's every packet
-        reaches the PD; more than two at once, the ones between are overtaken."""
+        """The newest packet if it is not applied yet and may drive now (teleop or auto, the engaged holder's)."""
         sup = self.supervisor
         if sup.mode not in ("teleop", "auto"):
             return None
-        before, cmd = self.intake.newest_two()
-        done = self._applied
-        if cmd is None or cmd is done:
+        cmd = self.intake.newest()
+        if cmd is None or cmd is self._applied or cmd.packet.lease_epoch != sup.engaged_epoch \
+                or not self.lease.allows(cmd.packet.source_id, cmd.packet.lease_epoch):
             return None
-        waiting = before is not None and before is not done and (done is None or before.t_recv_ns > done.t_recv_ns)
-        for c in (before, cmd) if waiting else (cmd,):
-            if c.packet.lease_epoch == sup.engaged_epoch and self.lease.allows(c.packet.source_id, c.packet.lease_epoch):
-                return c
-        return None
+        return cmd
 
     def lying(self) -> bool:
         """The robot is tilted past the fall detector's limit (on the floor, most likely)."""

@@ -76,7 +76,6 @@ class CommandIntake:
         self.counters = IntakeCounters()
         self.latency = LatencyLog()
         self.latest: AcceptedCommand | None = None
-        self.previous: AcceptedCommand | None = None  # the one accepted before `latest`
         self.arrived = threading.Event()  # set on every accepted packet: a paced physics step may go at once
         self._lock = threading.Lock()
         self._last_seq: int | None = None
@@ -112,7 +111,7 @@ class CommandIntake:
             self._last_seq, self._last_bytes = p.seq, bytes(data)
             self.counters.accepted += 1
             self.latency.add(t_recv_ns - p.t_send_ns)
-            self.previous, self.latest = self.latest, self._clamp(p, t_recv_ns)
+            self.latest = self._clamp(p, t_recv_ns)
         self.arrived.set()
         return None
 
@@ -155,11 +154,6 @@ class CommandIntake:
         """The latest accepted packet, without the counters: cheap enough for every physics step."""
         with self._lock:
             return self.latest
-
-    def newest_two(self) -> tuple[AcceptedCommand | None, AcceptedCommand | None]:
-        """(the one before the latest, the latest), read together."""
-        with self._lock:
-            return self.previous, self.latest
 
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:

@@ -188,40 +188,6 @@ def test_silent_holder_loses_the_lease_after_one_second(rig):
     assert rig.lease.holder is None and rig.lease.epoch == epoch + 1 and rig.lease.counters.lapsed == 1
 
 
-def test_two_packets_between_two_physics_steps_both_reach_the_pd_in_order(rig):
-    """A 500 Hz cockpit's packets do not arrive evenly: when two land between two physics
-    steps, the older goes to the PD at the next step and the newer at the one after, so
-    neither is overtaken (three at once: the middle one is)."""
-    start = rig.arms().copy()
-    rig.tick(60, arms=start)
-    assert rig.ctl.supervisor.mode == "teleop"
-    first, second = start.copy(), start.copy()
-    first[3] += 0.002  # within one 2 ms step of the slew limit: each goal is reached at once
-    second[3] += 0.004
-    step, b = rig.backend.step, rig.backend
-    goals = []
-
-    def step_and_send(dt, between=None):
-        calls = [0]
-
-        def hook():
-            calls[0] += 1
-            if calls[0] == 3:
-                rig.send(first)
-                rig.send(second)
-            new = between()
-            goals.append(rig.ctl.shaper.desired[rig.g1.arm_idx][3])
-            return new
-        step(dt, hook)
-    b.step = step_and_send
-    applied = rig.ctl.applied_packets
-    rig.ctl.tick(rig.now + DT)
-    b.step = step
-    assert rig.ctl.applied_packets == applied + 2
-    assert goals[2] == pytest.approx(first[3]) and goals[3] == pytest.approx(second[3])  # in order, one step each
-    assert rig.intake.previous.t_applied_ns > 0 and rig.intake.latest.t_applied_ns > 0
-
-
 def test_a_packet_arriving_within_a_period_reaches_the_pd_before_the_next_tick(rig):
     """Arm targets at the physics rate: a packet accepted between two physics steps of a period
     is followed at the next step (teleop, the engaged holder's), within the slew limit."""
