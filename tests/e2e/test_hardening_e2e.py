@@ -27,11 +27,18 @@ SOURCE = 91
 
 
 def lease_op(session, keys, op: str, source: int = SOURCE, name: str = "hardening") -> LeaseReply:
+    """The robot's answer; asked again while there is none, or while the robot has not yet
+    seen the liveliness token declared just before (it travels on its own, and can come second)."""
+    answer = None
     for _ in range(50):
         for reply in session.get(keys.lease, payload=LeaseRequest(op, source, name).to_bytes(), timeout=scaled(1.0)):
             if reply.ok is not None:
-                return LeaseReply.from_bytes(reply.ok.payload.to_bytes())
+                answer = LeaseReply.from_bytes(reply.ok.payload.to_bytes())
+                if answer.reason != "no liveliness token for this source yet":
+                    return answer
         time.sleep(0.1)
+    if answer is not None:
+        return answer
     raise AssertionError(f"no reply to lease {op}")
 
 
