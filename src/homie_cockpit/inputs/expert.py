@@ -43,6 +43,11 @@ class ExpertInput:
         self._sub = None
         self.plan = None
         self.episode: SimTask | None = None
+        self._frame: TeleopFrame | None = None  # the plan's newest frame, from its thread
+        self._done = False
+        self._asked_t = 0.0  # the episode time the sender asked for last
+        self._worker: threading.Thread | None = None
+        self._stop = threading.Event()
 
     def attach(self, session: zenoh.Session, robot: str) -> None:
         """Listen to the robot's sim state (the cockpit calls this once its session is open)."""
@@ -87,14 +92,42 @@ class ExpertInput:
                  self.plan.duration, variation)
 
     def read(self, t: float) -> TeleopFrame | None:
+        """The newest planned frame. The plan is followed on a thread of its own: a phase that
+        starts with inverse kinematics can take longer than the robot's 100 ms watchdog on a
+        busy machine, and meanwhile the cockpit goes on sending the pose it has."""
         if self.plan is None:
             return None
-        frame = self.plan.read(max(t, 0.0))
+        with self._lock:
+            self._asked_t = max(t, 0.0)
+            frame, done = self._frame, self._done
+        if self._worker is None:  # the first frame is planned here, before anything was sent
+            frame = self._follow(self._asked_t)
+            self._worker = threading.Thread(target=self._run, name="expert", daemon=True)
+            self._worker.start()
+            return frame
+        return None if done else frame
+
+    def _follow(self, t: float) -> TeleopFrame | None:
+        frame = self.plan.read(t)
+        with self._lock:
+            self._frame, self._done = frame, frame is None
         if frame is None and self.plan.failed:
             log.warning("expert: gave the episode up: %s", self.plan.failed)
         return frame
 
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                t, done = self._asked_t, self._done
+            if done:
+                return
+            self._follow(t)
+            self._stop.wait(0.002)
+
     def close(self) -> None:
+        self._stop.set()
+        if self._worker is not None:
+            self._worker.join(5.0)
         if self._sub is not None:
             self._sub.undeclare()
             self._sub = None
