@@ -10,6 +10,7 @@ import pytest
 
 from tests.e2e.procs import console_script
 from tests.timing import scaled
+from tests.g1dds import NEEDS_SDK
 
 pytestmark = pytest.mark.e2e
 
@@ -31,7 +32,7 @@ def test_missing_g1_asset_package_names_the_install_command():
 
 @pytest.mark.parametrize("args", [["--sim", "--dds"], ["--backend", "unitree"]])
 def test_a_dds_interface_that_is_not_there(args):
-    pytest.importorskip("unitree_sdk2py", reason="the G1's DDS tests need Unitree's SDK: see docs/g1.md (install)")
+    pytest.importorskip("unitree_sdk2py", reason=NEEDS_SDK)
     r = run([console_script("homie-robot"), *args, "--dds-interface", "eth9", "--dds-domain", "201"])
     assert r.returncode == 2 and "no network interface 'eth9' on this machine" in r.stderr, r.stderr
 

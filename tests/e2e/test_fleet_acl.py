@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-pytest.importorskip("cryptography", reason="homie-certs needs the security extra")
+pytest.importorskip("cryptography", reason="homie-certs needs the cryptography package: pip install -e '.[security]'")
 
 from homie_certs.fleet import load_fleet, make_fleet  # noqa: E402
 from homie_common.session import SessionError  # noqa: E402

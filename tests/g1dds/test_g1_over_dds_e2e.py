@@ -21,9 +21,10 @@ import pytest
 from homie_robot.loco.shipped import shipped_policy
 from tests.e2e.procs import ARM_JOINTS, Proc, StateRecorder, cockpit, console_script
 from tests.timing import scaled
+from tests.g1dds import NEEDS_SDK
 
 pytestmark = pytest.mark.e2e
-pytest.importorskip("unitree_sdk2py", reason="the G1's DDS tests need Unitree's SDK: see docs/g1.md (install)")
+pytest.importorskip("unitree_sdk2py", reason=NEEDS_SDK)
 
 LEFT_ARM = [-0.5, 0.3, 0.2, 1.0, 0.3, 0.2, -0.2]
 ARM_POSE = "left_arm=" + ",".join(map(str, LEFT_ARM))

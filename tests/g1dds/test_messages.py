@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from homie_robot.g1dds import messages as m
+from tests.g1dds import NEEDS_SDK
 
-pytest.importorskip("unitree_sdk2py", reason="the G1's DDS tests need Unitree's SDK: see docs/g1.md (install)")
+pytest.importorskip("unitree_sdk2py", reason=NEEDS_SDK)
 from unitree_sdk2py.idl import default as sdk_default  # noqa: E402
 from unitree_sdk2py.utils.crc import CRC  # noqa: E402
 

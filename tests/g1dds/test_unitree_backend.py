@@ -20,8 +20,9 @@ from homie_robot.g1dds import messages as m
 from homie_robot.g1dds.config import DdsConfig
 from homie_robot.g1dds.topics import LOWCMD
 from tests.timing import scaled
+from tests.g1dds import NEEDS_SDK
 
-pytest.importorskip("unitree_sdk2py", reason="the G1's DDS tests need Unitree's SDK: see docs/g1.md (install)")
+pytest.importorskip("unitree_sdk2py", reason=NEEDS_SDK)
 from homie_robot.backends.unitree_g1 import UnitreeG1Backend  # noqa: E402
 from homie_robot.g1dds.simg1 import SimG1  # noqa: E402
 from homie_robot.g1dds.transport import DdsNode, SdkMissing  # noqa: E402
