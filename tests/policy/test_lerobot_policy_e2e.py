@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.e2e.procs import Proc, StateRecorder, console_script, robot
-from tests.policy.test_recorder_e2e import drive, recorder, wait_saved
+from tests.e2e.procs import Proc, StateRecorder, robot
+from tests.policy.test_recorder_e2e import drive, pattern_camera, recorder, wait_saved
 from homie_common.video import VideoReceiver
 from tests.timing import scaled, wait_until
 
@@ -39,8 +39,7 @@ def test_a_lerobot_act_checkpoint_drives_the_robot(tmp_path, port):
     data = tmp_path / "demos"
     r = robot(port, tmp_path / "robot.log")
     states = StateRecorder(port)
-    video = Proc([console_script("homie-video"), "--source", "pattern", "--size", "320x240", "--connect",
-                  f"tcp/127.0.0.1:{port}"], tmp_path / "video.log")
+    video = pattern_camera(port, tmp_path / "video.log", "--size", "320x240")
     try:
         states.wait_ready(r)
         camera = VideoReceiver(states.session, "g1a", "head")

@@ -36,6 +36,11 @@ def pose(name):
     return np.array([float(x) for side in POSES[name] for x in side.split(",")], dtype=np.float32)
 
 
+def pattern_camera(port, log, *extra):
+    """`homie-video --source pattern`: a head camera for the recorder, no renderer needed."""
+    return Proc([console_script("homie-video"), "--source", "pattern", *extra, "--connect", f"tcp/127.0.0.1:{port}"], log)
+
+
 def recorder(port, out, log, *extra):
     return Proc([console_script("homie-record"), "--connect", f"tcp/127.0.0.1:{port}", "--out", str(out),
                  "--task", "hold a pose", "--min-frames", "5", "--duration", "90", *extra], log)
@@ -67,8 +72,7 @@ def wait_saved(out, n, timeout=15.0) -> bool:
 def stack(tmp_path, port):
     r = robot(port, tmp_path / "robot.log")
     rec = StateRecorder(port)
-    video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
-                 tmp_path / "video.log")
+    video = pattern_camera(port, tmp_path / "video.log")
     try:
         rec.wait_ready(r)
         yield port, rec
@@ -161,8 +165,7 @@ def test_no_demonstration_disappears_silently_and_a_late_camera_delays_the_episo
         assert states.wait_for(lambda s: s.mode == "teleop", timeout=20), c.output()
         driven_from = time.monotonic()
         time.sleep(3.0)  # driving, still no camera
-        video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
-                     tmp_path / "video.log")
+        video = pattern_camera(port, tmp_path / "video.log")
         assert c.wait(timeout=40) == 0, c.output()
         driven_s = time.monotonic() - driven_from
         assert rec.wait(timeout=20) == 0, rec.output()
@@ -186,8 +189,7 @@ def test_an_operator_taking_over_from_a_policy_records_an_intervention(tmp_path,
     out, report = tmp_path / "dataset", tmp_path / "r.json"
     r = robot(port, tmp_path / "robot.log")
     states = StateRecorder(port)
-    video = Proc([console_script("homie-video"), "--source", "pattern", "--connect", f"tcp/127.0.0.1:{port}"],
-                 tmp_path / "video.log")
+    video = pattern_camera(port, tmp_path / "video.log")
     try:
         states.wait_ready(r)
         rec = recorder(port, out, tmp_path / "record.log", "--episodes", "2", "--json", str(report))
