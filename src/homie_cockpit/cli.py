@@ -100,10 +100,10 @@ def run(argv: list[str]) -> int:
     if hasattr(device, "attach"):
         device.attach(session, cfg.robot)
     cockpit = Driver(cfg, profile, device, session, shutdown, StatusLine())
-    web = video = None
+    web = None
     try:
         if args.web:
-            web, video = _start_web(args, web_cfg, cockpit, session)
+            web = _start_web(args, web_cfg, cockpit, session)
         cockpit.take_control()
         if args.reset_scene is not None:
             reply = cockpit.reset_scene(None if args.reset_scene < 0 else args.reset_scene)
@@ -120,8 +120,9 @@ def run(argv: list[str]) -> int:
     finally:
         if web is not None:
             web.stop()
-        for receiver in video or ():
-            receiver.close()
+            for receiver in (web.video, web.outside):  # the robot's the page watches last
+                if receiver is not None:
+                    receiver.close()
         cockpit.close()
         session.close()
     log.info(
@@ -207,15 +208,20 @@ def _start_web(args, web_cfg: WebConfig, cockpit, session):
         from homie_common.video import VideoReceiver
     except ImportError:
         log.warning("homie_video is not installed: the page shows no video")
-        receivers = []
-    else:
+        VideoReceiver = None
+
+    def cameras(robot: str):
+        if VideoReceiver is None:
+            return None, None
         # The outside view goes to the page as received: nothing here needs its pixels.
-        receivers = [VideoReceiver(session, cockpit.cfg.robot, args.camera),
-                     VideoReceiver(session, cockpit.cfg.robot, web_cfg.outside_camera, decode=False)]
-    web = WebCockpit(cockpit, *(receivers[:1] or [None]), host, port, web_cfg, *(receivers[1:] or [None]))
+        return (VideoReceiver(session, robot, args.camera),
+                VideoReceiver(session, robot, web_cfg.outside_camera, decode=False))
+
+    video, outside = cameras(cockpit.cfg.robot)
+    web = WebCockpit(cockpit, video, host, port, web_cfg, outside, cameras=cameras)
     web.start()
     print(f"homie-cockpit: operator page: {web.address}", file=sys.stderr, flush=True)
-    return web, receivers
+    return web
 
 
 entry = console(main)  # the console script: exits as soon as main returns (homie_cli.commands.exit_now)

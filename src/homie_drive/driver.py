@@ -1,7 +1,8 @@
 """The cockpit's sender: one packet per tick from the input, while it holds the lease.
 
 `Driver` is also what the web page drives: take and release control, engage, e-stop
-are thread-safe calls; the sender loop owns timing and the publisher.
+and switching to another robot are thread-safe calls; the sender loop owns timing, and
+each packet is put under the same lock a switch takes, so none reaches the wrong robot.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import zenoh
@@ -60,13 +61,8 @@ class Driver:
     ) -> None:
         self.cfg, self.profile, self.device = cfg, profile, device
         self.session, self.shutdown, self.status = session, shutdown, status
-        self.keys = RobotKeys(cfg.robot)
-        self._token = session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(cfg.source_id)))
-        self.watch = StateWatch(session, self.keys)
-        self.stages = CommandStages(cfg.source_id)
-        self.watch.listeners.append(self.stages.on_state)
-        self._pub = qos.COMMAND.publisher(session, self.keys.cmd)
         self.builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
+        self._attach(cfg.robot, [])
         self.meter = RateMeter()
         self.holding = False
         self.last_frame: TeleopFrame | None = None
@@ -78,7 +74,37 @@ class Driver:
         self._reacquiring = threading.Lock()
         self._next_reacquire = 0.0
 
+    def _attach(self, robot: str, listeners: list) -> None:
+        """Everything that names one robot: its keys, our liveliness token there, its state, the publisher."""
+        self.keys = RobotKeys(robot)
+        self._token = self.session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(self.cfg.source_id)))
+        self.watch = StateWatch(self.session, self.keys)
+        self.stages = CommandStages(self.cfg.source_id)
+        self.watch.listeners.extend([self.stages.on_state, *listeners])
+        self._pub = qos.COMMAND.publisher(self.session, self.keys.cmd)
+
     # ---- control, from any thread -----------------------------------------------------
+    def switch_robot(self, robot: str) -> None:
+        """Drive `robot` from now on (the page's robot picker): the lease on the current one
+        is released first, so it holds; on the new one nothing is sent until the lease is
+        taken, and the robot's engage gate then applies as for any new holder."""
+        if robot == self.cfg.robot:
+            return
+        release = self.release_control()
+        if release is not None and not release.ok:
+            log.warning("lease release on %s refused: %s", self.cfg.robot, release.reason)
+        with self._lock:
+            token, watch, pub = self._token, self.watch, self._pub
+            listeners = [f for f in watch.listeners if f != self.stages.on_state]  # the sim clock, say
+            self.cfg = replace(self.cfg, robot=robot)
+            self._attach(robot, listeners)
+            self.builder.epoch, self.builder.key, self.secret = 0, None, None
+            self._estop, self.holding, self.last_frame = False, False, None
+        token.undeclare()
+        watch.close()
+        pub.undeclare()
+        log.info("now on robot %s", robot)
+
     def take_control(self, wait_s: float | None = None) -> LeaseReply:
         reply = acquire(
             self.session, self.keys, self.cfg.source_id, self.cfg.name,
@@ -167,10 +193,11 @@ class Driver:
                     self.last_frame = frame
                     seq = self.builder.seq
                     packet = self.builder.build(frame) if self.holding else None
+                    if packet is not None:  # under the lock: a switch to another robot waits for the put
+                        self.stages.sent(seq, frame.t_sample_ns or t_read_ns, t_mapped_ns, self.builder.last_t_send_ns)
+                        for _ in range(cfg.copies):  # express puts: each copy is its own datagram
+                            self._pub.put(packet)
                 if packet is not None:
-                    self.stages.sent(seq, frame.t_sample_ns or t_read_ns, t_mapped_ns, self.builder.last_t_send_ns)
-                    for _ in range(cfg.copies):  # express puts: each copy is its own datagram
-                        self._pub.put(packet)
                     last_ns = time.time_ns()
                     first_ns = first_ns or last_ns
                     self.sent += 1

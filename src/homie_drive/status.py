@@ -46,6 +46,9 @@ class StateWatch:
         with self._lock:
             return self.latest
 
+    def close(self) -> None:
+        self._sub.undeclare()
+
 
 def format_status(rate_hz: float, sent: int, state: RobotState | None, source_id: int | None = None) -> str:
     me = f"source {source_id} " if source_id is not None else ""

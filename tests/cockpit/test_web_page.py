@@ -323,3 +323,50 @@ def test_driving_from_the_page_with_keys_and_a_gamepad(stack, browser, tmp_path)
         assert rec.wait_for(lambda s: abs(s.loco[0]) < 1e-6 and abs(s.loco[2]) < 1e-6, timeout=5)
     finally:
         c.stop()
+
+
+def test_the_robot_picker_lists_the_robots_and_moves_the_cockpit_to_another(tmp_path, port, browser):
+    """Two robots on the wire: the page lists both; choosing g1b releases g1a (it holds) and
+    Take control then takes g1b's lease, whose robot accepts this cockpit's packets."""
+    kin = ["--backend", "kinematic"]
+    a = Proc([console_script("homie-robot"), *kin, "--robot", "g1a", "--listen", f"tcp/127.0.0.1:{port}"],
+             tmp_path / "g1a.log")
+    b = Proc([console_script("homie-robot"), *kin, "--robot", "g1b", "--connect", f"tcp/127.0.0.1:{port}"],
+             tmp_path / "g1b.log")
+    rec_a, rec_b = StateRecorder(port, "g1a"), StateRecorder(port, "g1b")
+    c = None
+    try:
+        rec_a.wait_ready(a)
+        rec_b.wait_ready(b)
+        c, web_port = web_cockpit(tmp_path, port, f"0 {rec_a.arm_pose()}\n120\n", "picker")
+        page = open_page(browser, web_port)
+        sync_api.expect(page.locator("#lease")).to_contain_text("you", timeout=ms(20))
+        picker = page.locator("#robots")
+        sync_api.expect(picker.locator("option")).to_have_count(2, timeout=ms(15))
+        sync_api.expect(picker.locator("option[value=g1b]")).to_contain_text("lease free")
+        sync_api.expect(picker).to_have_value("g1a")
+        picker.select_option("g1b")
+        sync_api.expect(page.locator("#result")).to_contain_text("switch: ok", timeout=ms(10))
+        sync_api.expect(page.locator("#robot-name")).to_have_text("g1b")
+        sync_api.expect(page.locator("#lease")).to_contain_text("free")  # g1b's: nothing taken yet
+        deadline = time.monotonic() + scaled(5)
+        while rec_a.latest().lease_holder is not None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert rec_a.latest().lease_holder is None, "the lease on g1a was not released by the switch"
+        page.locator("#take").click()
+        sync_api.expect(page.locator("#lease")).to_contain_text("you", timeout=ms(10))
+        accepted = (rec_b.latest().counters or {}).get("accepted", 0)
+        deadline = time.monotonic() + scaled(5)
+        while (rec_b.latest().counters or {}).get("accepted", 0) <= accepted + 20 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert (rec_b.latest().counters or {}).get("accepted", 0) > accepted + 20, "g1b accepted nothing from the page"
+        holder_b = rec_b.latest().lease_holder
+        assert holder_b is not None and rec_a.latest().lease_holder is None
+        a_accepted = (rec_a.latest().counters or {}).get("accepted", 0)
+        time.sleep(scaled(0.5))
+        assert (rec_a.latest().counters or {}).get("accepted", 0) == a_accepted, "g1a still takes this cockpit's packets"
+    finally:
+        if c is not None:
+            c.stop()
+        rec_a.close(), rec_b.close()
+        b.stop(), a.stop()

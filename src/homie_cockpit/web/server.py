@@ -3,7 +3,12 @@
 One websocket per page: the server pushes a JSON status ten times a second and every new
 video frame as a binary message (the JPEG as received, latest only: a slow browser
 skips frames, it never queues them); the page sends actions (take, release, engage,
-standup, estop) that call the `Driver`. Static files only, no JavaScript build step.
+standup, estop, switch) that call the `Driver`. Static files only, no JavaScript build step.
+
+The robot picker: a thread asks every few seconds which robots answer (their liveliness
+tokens, `homie-cockpit robots`), and the page lists them with mode and lease holder;
+choosing one releases the lease on the current robot (it holds) and points the cockpit
+and its video at the other, where nothing is sent until Take control.
 
 Who may press the buttons: a websocket whose Origin is not this page's own is refused at
 the handshake (any other web page the operator has open could otherwise script one), and
@@ -25,6 +30,7 @@ import secrets
 import threading
 import time
 from importlib import resources
+from collections.abc import Callable
 from typing import Any, Protocol
 
 from aiohttp import WSMsgType, web
@@ -32,12 +38,14 @@ from aiohttp import WSMsgType, web
 from homie_drive.driver import Driver
 from homie_cockpit.web.config import NO_TOKEN, RANDOM_TOKEN, WebConfig
 from homie_cockpit.web.shown import ShownLog
+from homie_common.keys import check_id
 from homie_common.state import RTF_WARN_BELOW, gravity_xy, realtime_note, rejections
 
 log = logging.getLogger("homie.cockpit.web")
 NO_VIDEO_AFTER_S = 1.0  # a frame older than this is "no video", never shown as if live
 LYING_GRAVITY_XY = 0.8  # the robot's own fall threshold: tilted past it, the robot lies on the floor
-CONTROL_ACTIONS = ("take", "release", "engage", "standup", "drive")  # the ones that need the token
+CONTROL_ACTIONS = ("take", "release", "engage", "standup", "drive", "switch")  # the ones that need the token
+DISCOVER_EVERY_S = 3.0  # how often the robot picker's list is refreshed
 
 
 class FrameSource(Protocol):
@@ -140,12 +148,19 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+Cameras = Callable[[str], tuple[FrameSource | None, FrameSource | None]]  # robot -> (FPV, outside view)
+
+
 class WebCockpit:
     def __init__(self, cockpit: Driver, video: FrameSource | None, host: str, port: int,
-                 cfg: WebConfig | None = None, outside: FrameSource | None = None) -> None:
+                 cfg: WebConfig | None = None, outside: FrameSource | None = None,
+                 cameras: Cameras | None = None) -> None:
         self.cockpit, self.video, self.host, self.port = cockpit, video, host, port
         self.cfg = cfg or WebConfig()
         self.outside = outside
+        self.cameras = cameras  # opens a robot's receivers when the picker switches (None: no picker)
+        self.robots: dict[str, dict] = {}  # the picker's list, refreshed by its own thread
+        self._picker_stop = threading.Event()
         self.token: str | None = (None if self.cfg.token == NO_TOKEN else
                                   secrets.token_urlsafe(16) if self.cfg.token == RANDOM_TOKEN else self.cfg.token)
         self.refused_origins = 0
@@ -172,6 +187,8 @@ class WebCockpit:
         self._started.wait(10)
         if self._error is not None:
             raise RuntimeError(f"cannot serve the web page on {self.host}:{self.port}: {self._error}") from self._error
+        if self.cameras is not None:
+            threading.Thread(target=self._discover, name="web-robots", daemon=True).start()
         log.info("operator page on %s", self.address)
         if not is_loopback(self.host):
             log.warning("the operator page on %s:%d is reachable from the network: %s", self.host, self.port,
@@ -217,7 +234,33 @@ class WebCockpit:
         loop.run_until_complete(self._runner.cleanup())
         loop.close()
 
+    def _discover(self) -> None:
+        from homie_cockpit.robots_cli import discover
+
+        while not self._picker_stop.is_set():
+            try:
+                self.robots = discover(self.cockpit.session, 1.0)
+            except Exception as exc:  # noqa: BLE001 - a failed query leaves the last list; the page goes on
+                log.debug("robot discovery failed: %s", exc)
+            self._picker_stop.wait(DISCOVER_EVERY_S)
+
+    def switch(self, robot: str) -> None:
+        """The cockpit and the page's video on `robot` from now on; the lease on the old one released."""
+        check_id("robot", robot)
+        if self.cameras is None:
+            raise ValueError("this page cannot switch robots")
+        if robot == self.cockpit.cfg.robot:
+            return
+        self.cockpit.switch_robot(robot)
+        old = (self.video, self.outside)
+        self.video, self.outside = self.cameras(robot)
+        self.shown = ShownLog()
+        for receiver in old:
+            if receiver is not None and hasattr(receiver, "close"):
+                receiver.close()
+
     def stop(self) -> None:
+        self._picker_stop.set()
         if self._loop is not None and self._loop.is_running():
             self._loop.call_soon_threadsafe(self._loop.stop)
         if self._thread is not None:
@@ -239,7 +282,10 @@ class WebCockpit:
             raise web.HTTPNotFound() from None
 
     def status(self) -> dict:
+        picker = [{"robot": r, "mode": e["mode"], "lease_name": e["lease_name"], "cameras": e["cameras"]}
+                  for r, e in self.robots.items()]
         return {"cockpit": self.cockpit.snapshot(), "robot": robot_status(self.cockpit),
+                "robot_name": self.cockpit.cfg.robot, "robots": picker, "can_switch": self.cameras is not None,
                 "video": video_status(self.video, self.shown),
                 "outside": video_status(self.outside) if self.outside is not None else {"available": False},
                 "page": {"token_required": self.token is not None, "refused_origins": self.refused_origins,
@@ -318,6 +364,7 @@ class WebCockpit:
             "engage": c.engage,
             "standup": c.stand_up,
             "estop": c.estop,
+            "switch": lambda: self.switch(str(msg.get("robot", ""))),
         }
         if action not in calls:
             await self._reply(ws, action, False, "unknown action")

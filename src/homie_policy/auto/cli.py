@@ -28,11 +28,15 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, help="torch CPU threads (default torch's; 1 on a shared 2-core machine)")
     p.add_argument("--include-failed", action="store_true",
                    help="train on episodes a task scene judged failed too (default: left out)")
+    p.add_argument("--keypoints", type=int, default=TrainConfig.keypoints,
+                   help=f"spatial-softmax keypoint tokens (default {TrainConfig.keypoints}; 0: none)")
+    p.add_argument("--no-time-input", action="store_true",
+                   help="the policy does not read the time since it began to drive (the first checkpoints' way)")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     try:
         cfg = TrainConfig(steps=a.steps, batch=a.batch, chunk=a.chunk, seed=a.seed, threads=a.threads,
-                          include_failed=a.include_failed)
+                          include_failed=a.include_failed, keypoints=a.keypoints, time_input=not a.no_time_input)
         summary = train(a.dataset, a.out, cfg, progress=not a.no_progress)
     except (OSError, ValueError, KeyError) as exc:
         print(f"homie-train-auto: error: {exc}", file=sys.stderr)

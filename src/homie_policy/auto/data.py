@@ -26,6 +26,7 @@ class DemoArrays:
     state: np.ndarray  # [N, S] float32
     action: np.ndarray  # [N, A] float32
     episode: np.ndarray  # [N] int64
+    time: np.ndarray  # [N] float32, s since the episode began (its row's timestamp)
     state_names: list[str]
     action_names: list[str]
     fps: int
@@ -75,7 +76,7 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
     verdicts = episode_verdicts(root)
-    images, state, action, episode = [], [], [], []
+    images, state, action, episode, times = [], [], [], [], []
     for ep in range(info["total_episodes"]):
         if verdicts.get(ep, -1) == 0 and not include_failed:
             continue
@@ -85,9 +86,10 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         state.append(np.asarray(table["observation.state"], dtype=np.float32))
         action.append(np.asarray(table["action"], dtype=np.float32))
         episode.append(np.full(n, ep))
+        times.append(np.asarray(table["timestamp"], dtype=np.float32).reshape(n))
         images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
     if not state:
         failed = sum(v == 0 for v in verdicts.values())
         raise ValueError(f"{root}: no episodes to train on" + (f" ({failed} failed ones left out)" if failed else ""))
     return DemoArrays(np.concatenate(images), np.concatenate(state), np.concatenate(action), np.concatenate(episode),
-                      feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key)
+                      np.concatenate(times), feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key)

@@ -83,6 +83,8 @@ class PolicyInput:
         self.inferences = 0
         self.infer_ms: list[float] = []
         self.loop: RateLoop | None = None  # the inference loop, on an absolute 10 Hz schedule (its overruns)
+        self.clocked = bool(getattr(self.model.cfg, "time_input", False))
+        self.t_begin: float | None = None  # the first observation: the policy's clock starts here
 
     def start(self) -> None:
         self._thread.start()
@@ -106,9 +108,13 @@ class PolicyInput:
                     self._chunks.clear()
                 continue
             t0 = time.monotonic()
+            if self.t_begin is None:
+                self.t_begin = t0
             rgb, state = obs
-            chunk = self.model.act(torch.from_numpy(rgb[None]).to(self.device),
-                                   torch.from_numpy(state[None]).to(self.device))[0].cpu().numpy()
+            args = [torch.from_numpy(rgb[None]).to(self.device), torch.from_numpy(state[None]).to(self.device)]
+            if self.clocked:
+                args.append(torch.tensor([t0 - self.t_begin], device=self.device))
+            chunk = self.model.act(*args)[0].cpu().numpy()
             with self._lock:
                 self._chunks.append((t0, chunk))
             self.inferences += 1

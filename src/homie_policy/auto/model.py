@@ -5,6 +5,15 @@ four-layer strided CNN turns the camera image (72x96 by default) into 5x6 tokens
 upper-body state is one more token, an encoder mixes them, and `chunk` learned queries
 decode the next `chunk` actions (10 at 10 Hz: one second ahead). Inputs and outputs are
 normalized with the dataset's statistics, which travel inside the checkpoint.
+
+Two optional inputs, off in the first checkpoints (so they load as they were trained):
+- `keypoints`: a spatial softmax over the CNN's stride-4 features (18x24) gives each of K
+  learned feature maps the image point where it is strongest, one token each. A 5x6 grid
+  of tokens says roughly where the can is; a grasp needs it to a centimetre, and an
+  expected position over the whole map is finer than any one token.
+- `time_input`: the seconds since the policy began to drive, one token. The expert's
+  phases are timed: with the can hidden under the open hand, image and joints look the
+  same while it hovers and just before it goes down, and only the clock tells them apart.
 """
 
 from __future__ import annotations
@@ -13,6 +22,8 @@ from dataclasses import asdict, dataclass
 
 import torch
 from torch import nn
+
+CLOCK_S = 20.0  # the time input's unit: about one demonstration
 
 
 @dataclass(frozen=True)
@@ -25,6 +36,8 @@ class PolicyConfig:
     d_model: int = 64
     heads: int = 4
     layers: int = 2
+    keypoints: int = 0  # spatial-softmax keypoint tokens (0: none)
+    time_input: bool = False  # a token for the seconds since the policy began to drive
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -40,8 +53,29 @@ class ImageTokens(nn.Module):
             nn.Conv2d(64, d, 3, stride=2, padding=1),
         )
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:  # [B, 3, H, W] in 0..1
-        return self.net(images).flatten(2).transpose(1, 2)  # [B, tokens, d]
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """[B, 3, H, W] in 0..1 -> ([B, tokens, d], the stride-4 features [B, 64, H/4, W/4])."""
+        fine = self.net[:4](images)
+        return self.net[4:](fine).flatten(2).transpose(1, 2), fine
+
+
+class Keypoints(nn.Module):
+    """K feature maps, each softmaxed over the image, to the expected (x, y) in -1..1, one token each."""
+
+    def __init__(self, channels: int, k: int, d: int) -> None:
+        super().__init__()
+        self.maps = nn.Conv2d(channels, k, 1)
+        self.embed = nn.Linear(2, d)
+        self.ident = nn.Parameter(torch.randn(1, k, d) * 0.02)
+
+    def forward(self, fine: torch.Tensor) -> torch.Tensor:
+        m = self.maps(fine)
+        b, k, h, w = m.shape
+        p = torch.softmax(m.flatten(2), dim=-1).view(b, k, h, w)
+        ys = torch.linspace(-1.0, 1.0, h, device=m.device)
+        xs = torch.linspace(-1.0, 1.0, w, device=m.device)
+        xy = torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=-1)  # [B, K, 2]
+        return self.embed(xy) + self.ident
 
 
 class ChunkPolicy(nn.Module):
@@ -51,9 +85,11 @@ class ChunkPolicy(nn.Module):
         d = cfg.d_model
         self.image = ImageTokens(d)
         with torch.no_grad():
-            tokens = self.image(torch.zeros(1, 3, cfg.height, cfg.width)).shape[1]
+            tokens = self.image(torch.zeros(1, 3, cfg.height, cfg.width))[0].shape[1]
         self.pos = nn.Parameter(torch.zeros(1, tokens + 1, d))
         self.state = nn.Linear(cfg.state_dim, d)
+        self.keypoints = Keypoints(64, cfg.keypoints, d) if cfg.keypoints else None
+        self.clock = nn.Linear(2, d) if cfg.time_input else None
         enc = nn.TransformerEncoderLayer(d, cfg.heads, 2 * d, dropout=0.0, batch_first=True)
         dec = nn.TransformerDecoderLayer(d, cfg.heads, 2 * d, dropout=0.0, batch_first=True)
         self.encoder = nn.TransformerEncoder(enc, cfg.layers)
@@ -70,15 +106,25 @@ class ChunkPolicy(nn.Module):
                         ("action_std", action_std)):
             getattr(self, name).copy_(torch.as_tensor(v, dtype=torch.float32))
 
-    def forward_normalized(self, images: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
-        """images [B, H, W, 3] uint8, state [B, S] raw -> normalized actions [B, chunk, A]."""
+    def forward_normalized(self, images: torch.Tensor, state: torch.Tensor,
+                           t: torch.Tensor | None = None) -> torch.Tensor:
+        """images [B, H, W, 3] uint8, state [B, S] raw, t [B] s since the policy began to
+        drive (read only with `time_input`) -> normalized actions [B, chunk, A]."""
         x = images.permute(0, 3, 1, 2).float() / 255.0
         s = (state - self.state_mean) / self.state_std
-        tokens = torch.cat([self.state(s)[:, None], self.image(x)], dim=1) + self.pos
-        memory = self.encoder(tokens)
+        grid, fine = self.image(x)
+        tokens = [torch.cat([self.state(s)[:, None], grid], dim=1) + self.pos]
+        if self.keypoints is not None:
+            tokens.append(self.keypoints(fine))
+        if self.clock is not None:
+            if t is None:
+                raise ValueError("this policy reads the time since it began to drive: pass t")
+            u = t.float()[:, None] / CLOCK_S
+            tokens.append(self.clock(torch.cat([u, torch.tanh(u)], dim=1))[:, None])
+        memory = self.encoder(torch.cat(tokens, dim=1))
         return self.head(self.decoder(self.queries.expand(len(state), -1, -1), memory))
 
     @torch.no_grad()
-    def act(self, images: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+    def act(self, images: torch.Tensor, state: torch.Tensor, t: torch.Tensor | None = None) -> torch.Tensor:
         """Raw actions [B, chunk, A]."""
-        return self.forward_normalized(images, state) * self.action_std + self.action_mean
+        return self.forward_normalized(images, state, t) * self.action_std + self.action_mean

@@ -41,6 +41,9 @@ class TrainConfig:
     include_failed: bool = False  # train on episodes a task scene judged failed too
     shift_px: int = 4  # random image shift, up to this many pixels each way (0: none)
     save_every: int = 1000  # steps between checkpoints
+    keypoints: int = 32  # spatial-softmax keypoint tokens (model.py; 0: the first checkpoints' grid alone)
+    time_input: bool = True  # the policy reads the seconds since it began to drive (model.py)
+    time_jitter_s: float = 0.5  # the training clock moved by up to this each way: a deployed clock starts a little off
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -66,7 +69,8 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed)
     targets, mask = demos.chunks(cfg.chunk)
     pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
-                        width=demos.images.shape[2], height=demos.images.shape[1])
+                        width=demos.images.shape[2], height=demos.images.shape[1], keypoints=cfg.keypoints,
+                        time_input=cfg.time_input)
     model = ChunkPolicy(pcfg).to(cfg.device)
     s_mean, s_std = _stats(demos.state)
     a_mean, a_std = _stats(demos.action)
@@ -74,6 +78,7 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     dev = cfg.device
     images, state = torch.from_numpy(demos.images).to(dev), torch.from_numpy(demos.state).to(dev)
+    clock = torch.from_numpy(demos.time).to(dev)
     target = torch.from_numpy(((targets - a_mean) / a_std).astype(np.float32)).to(dev)
     weight = torch.from_numpy(mask.astype(np.float32)).to(dev)[..., None]
     out.mkdir(parents=True, exist_ok=True)
@@ -89,7 +94,8 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
         task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
         for step in range(1, cfg.steps + 1):
             idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
-            pred = model.forward_normalized(shifted(images[idx], cfg.shift_px, gen), state[idx])
+            pred = model.forward_normalized(shifted(images[idx], cfg.shift_px, gen), state[idx],
+                                        clock[idx] + (torch.rand(cfg.batch, generator=gen) * 2 - 1).to(dev) * cfg.time_jitter_s)
             loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
             opt.zero_grad(set_to_none=True)
             loss.backward()

@@ -71,8 +71,27 @@ function fmt(v, digits = 2, unit = "") {
   return v === null || v === undefined ? "-" : `${Number(v).toFixed(digits)}${unit}`;
 }
 
+// The robot picker: every robot that answers, with its mode and lease holder; choosing one
+// releases the lease here and points this cockpit at it (nothing is sent until Take control).
+let pickerItems = "";
+function showRobots(s) {
+  $("robot-name").textContent = s.robot_name || "";
+  const items = (s.robots || []).map((r) =>
+    [r.robot, `${r.robot} — ${r.mode || "no state"}, lease ${r.lease_name || "free"}${r.cameras.length ? ", video" : ""}`]);
+  if (!items.some(([name]) => name === s.robot_name)) items.unshift([s.robot_name, `${s.robot_name} — not answering`]);
+  const key = JSON.stringify(items);
+  $("picker").hidden = !s.can_switch;
+  const sel = $("robots");
+  if (key !== pickerItems && document.activeElement !== sel) {
+    pickerItems = key;
+    sel.replaceChildren(...items.map(([name, text]) => new Option(text, name, false, name === s.robot_name)));
+  }
+  sel.disabled = s.page.token_required && !authorized;
+}
+
 function showStatus(s) {
   const r = s.robot, c = s.cockpit, v = s.video;
+  showRobots(s);
   const mode = $("mode");
   const viewOnly = s.page.token_required && !authorized;
   $("access").textContent = viewOnly ? (token ? "view only: the control token was refused" :
@@ -211,4 +230,8 @@ setInterval(() => {
 for (const action of [...CONTROLS, "estop"]) {
   $(action).addEventListener("click", () => ws && ws.readyState === 1 && ws.send(JSON.stringify({ action })));
 }
+$("robots").addEventListener("change", (ev) => {
+  if (ws && ws.readyState === 1) ws.send(JSON.stringify({ action: "switch", robot: ev.target.value }));
+  ev.target.blur();
+});
 connect();

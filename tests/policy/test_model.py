@@ -1,0 +1,48 @@
+"""π_auto's network: the first checkpoints still load, the keypoints point where the image
+is strongest, and a clocked policy refuses to run without its clock."""
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from homie_policy.auto.model import ChunkPolicy, Keypoints, PolicyConfig
+from homie_policy.auto.train import load_policy
+
+SHIPPED = Path(__file__).resolve().parents[2] / "artifacts" / "pi_auto" / "pick-place"
+
+
+def test_the_first_shipped_checkpoint_loads_without_the_new_inputs():
+    model, meta = load_policy(SHIPPED)
+    assert model.keypoints is None and model.clock is None
+    cfg = model.cfg
+    out = model.act(torch.zeros(1, cfg.height, cfg.width, 3, dtype=torch.uint8), torch.zeros(1, cfg.state_dim))
+    assert out.shape == (1, cfg.chunk, cfg.action_dim) and torch.isfinite(out).all()
+
+
+def test_a_keypoint_is_the_expected_position_of_its_map():
+    kp = Keypoints(1, 1, 4)
+    with torch.no_grad():
+        kp.maps.weight.fill_(1.0), kp.maps.bias.zero_()
+    fine = torch.zeros(2, 1, 18, 24)
+    fine[0, 0, 0, 23] = 50.0  # top right
+    fine[1, 0, 17, 0] = 50.0  # bottom left
+    m = kp.maps(fine)
+    p = torch.softmax(m.flatten(2), -1).view_as(m)
+    xs, ys = torch.linspace(-1, 1, 24), torch.linspace(-1, 1, 18)
+    xy = torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)[:, 0]
+    assert xy[0].tolist() == pytest.approx([1.0, -1.0], abs=1e-3)
+    assert xy[1].tolist() == pytest.approx([-1.0, 1.0], abs=1e-3)
+    expected = kp.embed(xy[:, None]) + kp.ident
+    assert torch.allclose(kp(fine), expected, atol=1e-5)
+
+
+def test_a_clocked_policy_reads_the_clock_and_needs_it():
+    torch.manual_seed(0)
+    model = ChunkPolicy(PolicyConfig(state_dim=5, action_dim=3, keypoints=8, time_input=True)).eval()
+    img, state = torch.randint(0, 255, (2, 72, 96, 3), dtype=torch.uint8), torch.zeros(2, 5)
+    early, late = model.act(img, state, torch.tensor([0.0, 0.0])), model.act(img, state, torch.tensor([0.0, 15.0]))
+    assert early.shape == (2, 10, 3)
+    assert torch.allclose(early[0], late[0]) and not torch.allclose(early[1], late[1])
+    with pytest.raises(ValueError, match="pass t"):
+        model.act(img, state)
