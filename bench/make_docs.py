@@ -190,12 +190,13 @@ def auto(d: dict) -> list[str]:
     rows = []
     for key in sorted(k for k in d if k.endswith("_threads")):
         r = d[key]
-        rows.append([key.split("_")[0], num(r["train_step_ms"]["median"], 0), num(r["train_step_ms"]["best"], 0),
+        *variant, threads, _ = key.split("_")  # now_1_threads; older files: 1_threads
+        name = {"now": "grid + keypoints + clock", "first": "grid (the first checkpoints)"}.get(variant[0] if variant else "", "grid")
+        rows.append([name, threads, num(r["train_step_ms"]["median"], 0), num(r["train_step_ms"]["best"], 0),
                      num(r["inference_ms"]["median"]), num(r["inference_ms"]["best"])])
-    return [f"π_auto, torch {d.get('torch', '?')}, with a training run busy on the other core "
-            "([pi-auto.md](pi-auto.md)).", "",
-            *table(["torch threads", "train step, batch 32, median (ms)", "best (ms)", "inference, median (ms)",
-                    "best (ms)"], rows)]
+    return [f"π_auto, torch {d.get('torch', '?')} ([pi-auto.md](pi-auto.md)); {d.get('note', '')}", "",
+            *table(["network", "torch threads", "train step, batch 32, median (ms)", "best (ms)",
+                    "inference, median (ms)", "best (ms)"], rows)]
 
 
 def policy_loop(d: dict) -> list[str]:
