@@ -7,6 +7,10 @@ SEED` that takes the lease, starts the episode laid out for SEED, drives it, and
 The collector only starts those processes and watches: the simulator's verdict (the
 task's success, published with the sim state) and the dataset's episode count. The
 recorder stores the verdict with each episode; training leaves failed ones out by default.
+What the collector reports for an episode is the verdict the recorder stored, so the
+expert's success rate is the dataset's: read when the cockpit exited, the simulator's could
+still change (a can that settles in the tray after the last frame), and on a loaded machine
+the two once disagreed.
 """
 
 from __future__ import annotations
@@ -28,6 +32,20 @@ def saved_episodes(out: Path) -> int:
         return int(json.loads((out / "meta" / "info.json").read_text())["total_episodes"])
     except (OSError, ValueError, KeyError):
         return 0
+
+
+def stored_verdicts(out: Path, since: int = 0) -> dict[int, bool]:
+    """seed -> success, as the recorder stored it with each episode from index `since` on (the
+    parts of a split one agree)."""
+    import pyarrow.parquet as pq
+
+    found: dict[int, bool] = {}
+    for f in sorted((out / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        t = pq.read_table(f).to_pydict()
+        for idx, seed, ok in zip(t["episode_index"], t.get("homie/seed", []), t.get("homie/success", [])):
+            if idx >= since and seed is not None and seed >= 0 and ok in (0, 1):
+                found[int(seed)] = bool(ok)
+    return found
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -64,14 +82,14 @@ def main(argv: list[str] | None = None) -> int:
                 exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert", args.task,
                 "--reset-scene", str(seed), "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
             rc = stack.finish(cockpit, 180)
-            verdict = stack.verdicts.of(seed)
-            ok = bool(verdict is not None and verdict.success)
             # the recorder closes the episode once driving has stopped for a while, then writes
             # it (a missing camera frame can cut it in two: then both parts are written)
             wait_until = time.monotonic() + 30
             while saved_episodes(args.out) <= count and time.monotonic() < wait_until:
                 time.sleep(0.2)
             time.sleep(1.0)
+            verdict, stored = stack.verdicts.of(seed), stored_verdicts(args.out, since=count).get(seed)
+            ok = stored if stored is not None else bool(verdict is not None and verdict.success)
             results.append({"seed": seed, "success": ok, "cockpit_rc": rc, "detail": verdict.detail if verdict else None,
                             "wall_s": round(time.monotonic() - t0, 1)})
             done = sum(r["success"] for r in results)

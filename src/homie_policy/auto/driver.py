@@ -8,7 +8,8 @@ and gets, for that instant, the average of what every chunk still covering it pr
 each read between its two nearest steps, the older chunks weighted more (ACT's temporal
 ensembling: weight exp(k i) for the i-th newest, k = 0.1): a chunk alone jumps where the next one
 starts, and a jump in the height command makes π_loco step. No fresh state or image: no
-groups valid, and the robot holds.
+groups valid, and the robot holds. A clocked checkpoint (`time_input`, model.py) also reads
+the seconds since the robot began to follow the policy, counted as a recording counts them.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from homie_common.video import VideoReceiver
 log = logging.getLogger("homie.policy")
 FRESH_S = 0.5
 ENSEMBLE_K = 0.1  # per chunk of age: how much more an older chunk's say weighs
+FOLLOWING = ("auto", "teleop")  # the robot's modes in which it follows its lease holder's packets
 
 
 def ensemble(chunks: list[tuple[float, np.ndarray]], now: float, fps: float, k: float) -> np.ndarray:
@@ -84,12 +86,14 @@ class PolicyInput:
         self.infer_ms: list[float] = []
         self.loop: RateLoop | None = None  # the inference loop, on an absolute 10 Hz schedule (its overruns)
         self.clocked = bool(getattr(self.model.cfg, "time_input", False))
-        self.t_begin: float | None = None  # the first observation: the policy's clock starts here
+        # The policy's clock (a clocked checkpoint's input) starts when the robot first follows
+        # it, as a recorded episode starts when the robot follows its operator; 0 until then.
+        self.t_begin: float | None = None
 
     def start(self) -> None:
         self._thread.start()
 
-    def _observe(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def _observe(self) -> tuple[np.ndarray, np.ndarray, str] | None:
         st, img = self.states.latest(), self.video.latest()
         now = time.monotonic()
         if st is None or now - st.t_mono > FRESH_S or img is None or img.image is None \
@@ -97,7 +101,7 @@ class PolicyInput:
             return None
         q = np.asarray(st.value.q, dtype=np.float32)
         rgb = cv2.cvtColor(cv2.resize(img.image, self.size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-        return rgb, q[self.frames.upper]
+        return rgb, q[self.frames.upper], st.value.mode
 
     def _run(self) -> None:
         loop = self.loop = RateLoop(self.fps, self._stop)
@@ -108,12 +112,12 @@ class PolicyInput:
                     self._chunks.clear()
                 continue
             t0 = time.monotonic()
-            if self.t_begin is None:
+            rgb, state, mode = obs
+            if self.t_begin is None and mode in FOLLOWING:
                 self.t_begin = t0
-            rgb, state = obs
             args = [torch.from_numpy(rgb[None]).to(self.device), torch.from_numpy(state[None]).to(self.device)]
             if self.clocked:
-                args.append(torch.tensor([t0 - self.t_begin], device=self.device))
+                args.append(torch.tensor([0.0 if self.t_begin is None else t0 - self.t_begin], device=self.device))
             chunk = self.model.act(*args)[0].cpu().numpy()
             with self._lock:
                 self._chunks.append((t0, chunk))
