@@ -24,17 +24,15 @@ def test_a_keypoint_is_the_expected_position_of_its_map():
     kp = Keypoints(1, 1, 4)
     with torch.no_grad():
         kp.maps.weight.fill_(1.0), kp.maps.bias.zero_()
-    fine = torch.zeros(2, 1, 18, 24)
+    fine = torch.zeros(3, 1, 18, 24)
     fine[0, 0, 0, 23] = 50.0  # top right
     fine[1, 0, 17, 0] = 50.0  # bottom left
-    m = kp.maps(fine)
-    p = torch.softmax(m.flatten(2), -1).view_as(m)
-    xs, ys = torch.linspace(-1, 1, 24), torch.linspace(-1, 1, 18)
-    xy = torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], -1)[:, 0]
+    fine[2, 0, 5, 6] = fine[2, 0, 5, 18] = 50.0  # two equal peaks: halfway between them
+    xy = kp.positions(fine)[:, 0]
     assert xy[0].tolist() == pytest.approx([1.0, -1.0], abs=1e-3)
     assert xy[1].tolist() == pytest.approx([-1.0, 1.0], abs=1e-3)
-    expected = kp.embed(xy[:, None]) + kp.ident
-    assert torch.allclose(kp(fine), expected, atol=1e-5)
+    assert xy[2].tolist() == pytest.approx([(6 + 18) / 2 / 23 * 2 - 1, 5 / 17 * 2 - 1], abs=1e-3)
+    assert kp(fine).shape == (3, 1, 4)
 
 
 def test_a_clocked_policy_reads_the_clock_and_needs_it():

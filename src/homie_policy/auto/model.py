@@ -11,7 +11,8 @@ Two optional inputs, off in the first checkpoints (so they load as they were tra
   learned feature maps the image point where it is strongest, one token each. A 5x6 grid
   of tokens says roughly where the can is; a grasp needs it to a centimetre, and an
   expected position over the whole map is finer than any one token.
-- `time_input`: the seconds since the policy began to drive, one token. The expert's
+- `time_input`: the seconds since the robot began to follow the policy (a recording counts
+  its timestamps the same way), one token. The expert's
   phases are timed: with the can hidden under the open hand, image and joints look the
   same while it hovers and just before it goes down, and only the clock tells them apart.
 """
@@ -37,7 +38,7 @@ class PolicyConfig:
     heads: int = 4
     layers: int = 2
     keypoints: int = 0  # spatial-softmax keypoint tokens (0: none)
-    time_input: bool = False  # a token for the seconds since the policy began to drive
+    time_input: bool = False  # a token for the seconds since the robot began to follow the policy
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -68,14 +69,17 @@ class Keypoints(nn.Module):
         self.embed = nn.Linear(2, d)
         self.ident = nn.Parameter(torch.randn(1, k, d) * 0.02)
 
-    def forward(self, fine: torch.Tensor) -> torch.Tensor:
+    def positions(self, fine: torch.Tensor) -> torch.Tensor:
+        """[B, C, h, w] features -> [B, K, 2]: each map's expected (x, y), -1..1 left to right, top to bottom."""
         m = self.maps(fine)
         b, k, h, w = m.shape
         p = torch.softmax(m.flatten(2), dim=-1).view(b, k, h, w)
         ys = torch.linspace(-1.0, 1.0, h, device=m.device)
         xs = torch.linspace(-1.0, 1.0, w, device=m.device)
-        xy = torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=-1)  # [B, K, 2]
-        return self.embed(xy) + self.ident
+        return torch.stack([(p.sum(2) * xs).sum(-1), (p.sum(3) * ys).sum(-1)], dim=-1)
+
+    def forward(self, fine: torch.Tensor) -> torch.Tensor:
+        return self.embed(self.positions(fine)) + self.ident
 
 
 class ChunkPolicy(nn.Module):
@@ -108,8 +112,8 @@ class ChunkPolicy(nn.Module):
 
     def forward_normalized(self, images: torch.Tensor, state: torch.Tensor,
                            t: torch.Tensor | None = None) -> torch.Tensor:
-        """images [B, H, W, 3] uint8, state [B, S] raw, t [B] s since the policy began to
-        drive (read only with `time_input`) -> normalized actions [B, chunk, A]."""
+        """images [B, H, W, 3] uint8, state [B, S] raw, t [B] s since the robot began to follow
+        the policy (read only with `time_input`) -> normalized actions [B, chunk, A]."""
         x = images.permute(0, 3, 1, 2).float() / 255.0
         s = (state - self.state_mean) / self.state_std
         grid, fine = self.image(x)
@@ -118,7 +122,7 @@ class ChunkPolicy(nn.Module):
             tokens.append(self.keypoints(fine))
         if self.clock is not None:
             if t is None:
-                raise ValueError("this policy reads the time since it began to drive: pass t")
+                raise ValueError("this policy reads the time since the robot began to follow it: pass t")
             u = t.float()[:, None] / CLOCK_S
             tokens.append(self.clock(torch.cat([u, torch.tanh(u)], dim=1))[:, None])
         memory = self.encoder(torch.cat(tokens, dim=1))
