@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
+from homie_cli.options import add_options, from_args
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 
 
@@ -21,22 +22,11 @@ def train_main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="homie-train-auto", description="train π_auto on a homie-record dataset")
     p.add_argument("--dataset", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True, help="checkpoint folder (policy.pt, loss.csv, loss.png)")
-    p.add_argument("--steps", type=int, default=TrainConfig.steps)
-    p.add_argument("--batch", type=int, default=TrainConfig.batch)
-    p.add_argument("--chunk", type=int, default=TrainConfig.chunk, help="actions predicted per inference")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, help="torch CPU threads (default torch's; 1 on a shared 2-core machine)")
-    p.add_argument("--include-failed", action="store_true",
-                   help="train on episodes a task scene judged failed too (default: left out)")
-    p.add_argument("--keypoints", type=int, default=TrainConfig.keypoints,
-                   help=f"spatial-softmax keypoint tokens (default {TrainConfig.keypoints}; 0: none)")
-    p.add_argument("--no-time-input", action="store_true",
-                   help="the policy does not read the time since it began to drive (the first checkpoints' way)")
+    add_options(p, TrainConfig)
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     try:
-        cfg = TrainConfig(steps=a.steps, batch=a.batch, chunk=a.chunk, seed=a.seed, threads=a.threads,
-                          include_failed=a.include_failed, keypoints=a.keypoints, time_input=not a.no_time_input)
+        cfg = from_args(TrainConfig, a)
         summary = train(a.dataset, a.out, cfg, progress=not a.no_progress)
     except (OSError, ValueError, KeyError) as exc:
         print(f"homie-train-auto: error: {exc}", file=sys.stderr)

@@ -13,13 +13,14 @@ from __future__ import annotations
 import csv
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+from homie_cli.options import opt
 from homie_policy.auto.data import DemoArrays, load_demos
 from homie_policy.auto.model import ChunkPolicy, PolicyConfig
 
@@ -29,21 +30,27 @@ STD_FLOOR = 1e-2  # a joint that never moved in the demos must not blow up its n
 
 @dataclass(frozen=True)
 class TrainConfig:
-    steps: int = 2000
-    batch: int = 32
-    lr: float = 3e-4
+    steps: int = field(default=2000, metadata=opt("training steps"))
+    batch: int = field(default=32, metadata=opt("frames per step"))
+    lr: float = field(default=3e-4, metadata=opt("AdamW learning rate"))
     weight_decay: float = 1e-4
-    chunk: int = 10
-    seed: int = 0
+    chunk: int = field(default=10, metadata=opt("actions predicted per inference"))
+    seed: int = field(default=0, metadata=opt("seed of the weights and of the batches drawn"))
     device: str = "cuda" if torch.cuda.is_available() else "cpu"
-    threads: int | None = None  # CPU threads for torch; 1 on a busy 2-core machine (2 ran 10x slower here)
+    threads: int | None = field(default=None, metadata=opt(
+        "torch CPU threads (none: torch's choice; 1 on a busy 2-core machine, where 2 ran 10x slower)"))
     image_size: tuple[int, int] = (96, 72)  # width, height fed to the model
-    include_failed: bool = False  # train on episodes a task scene judged failed too
-    shift_px: int = 4  # random image shift, up to this many pixels each way (0: none)
-    save_every: int = 1000  # steps between checkpoints
-    keypoints: int = 32  # spatial-softmax keypoint tokens (model.py; 0: the first checkpoints' grid alone)
-    time_input: bool = True  # the policy reads the seconds since it began to drive (model.py)
-    time_jitter_s: float = 0.5  # the training clock moved by up to this each way: a deployed clock starts a little off
+    include_failed: bool = field(default=False, metadata=opt(
+        "train on episodes a task scene judged failed too"))
+    shift_px: int = field(default=4, metadata=opt("random image shift, up to this many pixels each way (0: none)",
+                                                  unit="px"))
+    save_every: int = field(default=1000, metadata=opt("steps between checkpoints"))
+    keypoints: int = field(default=32, metadata=opt(
+        "spatial-softmax keypoint tokens (model.py; 0: the first checkpoints' image grid alone)"))
+    time_input: bool = field(default=True, metadata=opt(
+        "the policy reads the seconds since the robot began to follow it (model.py)"))
+    time_jitter_s: float = field(default=0.5, metadata=opt(
+        "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
