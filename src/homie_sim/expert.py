@@ -207,22 +207,28 @@ def _hand_up(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
     return _grip_point(e, q) + (-0.02, 0.0, 0.10)
 
 
+def _can_grip(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
+    """Where the can is gripped before the variation's depth: 5 cm below its top (its centre for the 10 cm can)."""
+    half = float(e.model.geom_size[e.model.body("can").geomadr[0]][2])
+    return e.body(q, "can")[0] + (0.0, 0.0, half - CAN[2])
+
+
 def _raise(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
     """Higher above the can than the approach: from the hanging arm to here the fingers pass above it."""
-    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up + 0.03)
+    return _can_grip(e, q) + (0.0, 0.0, e.v.approach_up + 0.03)
 
 
 def _above_can(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
-    return e.body(q, "can")[0] + (0.0, 0.0, e.v.approach_up)
+    return _can_grip(e, q) + (0.0, 0.0, e.v.approach_up)
 
 
 def _at_can(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
-    return e.body(q, "can")[0] - (0.0, 0.0, e.v.grip_depth)
+    return _can_grip(e, q) - (0.0, 0.0, e.v.grip_depth)
 
 
 def _lifted(up: float) -> Callable[[ExpertPlan, np.ndarray], np.ndarray]:
     def target(e: ExpertPlan, q: np.ndarray) -> np.ndarray:
-        return e.body(q, "can")[0] + (0.0, 0.0, up)
+        return _can_grip(e, q) + (0.0, 0.0, up)
     return target
 
 

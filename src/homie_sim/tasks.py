@@ -40,6 +40,11 @@ TABLE_AT = (0.38, -0.05)  # its centre; the front edge 0.13 m ahead of the pelvi
 CAN = (0.025, 0.025, 0.05)  # half extents: a 5 x 5 x 10 cm can, what a Dex3-1 hand closes around
 TRAY = (0.08, 0.08, 0.03)  # inner half extents and wall height
 STOOL_TOP = 0.3
+# Squat Pick's can is taller, 5 x 5 x 16 cm: gripped 5 cm below its top, as the table's can is, it is
+# then 0.41 m above the floor, out of reach of a standing G1 and in reach of the squatting one. The
+# shipped π_loco's squat bottoms out at a 0.49 m pelvis: the 10 cm can's grip point (0.35 m) was
+# 6-12 cm beyond the hand in 11 of 20 layouts tried (expert.py).
+TALL_CAN = (0.025, 0.025, 0.08)
 # The can's and the tray's footprints as circles (half diagonals, the tray with its walls) plus 2 cm
 CLEARANCE = math.hypot(CAN[0], CAN[1]) + math.hypot(TRAY[0] + 0.01, TRAY[1] + 0.01) + 0.02
 
@@ -106,9 +111,9 @@ SQUAT_PICK = TaskSpec(
         name="squat-pick",
         placements=(Placement(0.0, 0.0, 0.0),),
         props=(
-            Prop("stool", "box", (0.12, 0.12, STOOL_TOP / 2), (0.45, -0.15, STOOL_TOP / 2), (0.45, 0.45, 0.5, 1.0),
+            Prop("stool", "box", (0.12, 0.12, STOOL_TOP / 2), (0.35, -0.2, STOOL_TOP / 2), (0.45, 0.45, 0.5, 1.0),
                  mass=6.0),
-            Prop("can", "box", CAN, (0.45, -0.15, STOOL_TOP + CAN[2]), (0.85, 0.15, 0.1, 1.0), mass=0.12,
+            Prop("can", "box", TALL_CAN, (0.35, -0.2, STOOL_TOP + TALL_CAN[2]), (0.85, 0.15, 0.1, 1.0), mass=0.15,
                  friction=1.5),
         ),
         description="a can on a low stool in front of the robot, reachable only by squatting",
@@ -138,9 +143,11 @@ def layout(task: TaskSpec, seed: int) -> dict[str, Pose2D]:
             tray = _sample(rng, (0.20, 0.36), (-0.30, 0.06), TABLE_TOP + 0.006, 30.0)
             if math.hypot(tray.x - can.x, tray.y - can.y) > CLEARANCE:
                 return {"can": can, "tray": tray}
-    stool = _sample(rng, (0.30, 0.44), (-0.30, 0.0), STOOL_TOP / 2, 30.0)
+    # where the squatting robot's right hand reaches palm down (20 layouts of the wider 0.30-0.44 x
+    # -0.30-0.00 m tried: none beyond 0.40 m ahead, and few left of -0.20 m)
+    stool = _sample(rng, (0.30, 0.40), (-0.30, -0.12), STOOL_TOP / 2, 30.0)
     can_yaw = stool.yaw + float(np.radians(rng.uniform(-15.0, 15.0)))
-    return {"stool": stool, "can": Pose2D(stool.x, stool.y, STOOL_TOP + CAN[2], can_yaw)}
+    return {"stool": stool, "can": Pose2D(stool.x, stool.y, STOOL_TOP + TALL_CAN[2], can_yaw)}
 
 
 def free_qpos_adr(model: mujoco.MjModel, body: str) -> tuple[int, int]:

@@ -11,7 +11,7 @@ from homie_robot.loco.runner import LocoRunner
 from homie_robot.loco.shipped import shipped_policy
 from homie_robot.rehearse import rehearse
 from homie_sim.expert import ExpertPlan, Variation
-from homie_sim.tasks import PICK_PLACE
+from homie_sim.tasks import PICK_PLACE, SQUAT_PICK
 
 
 def variation(seed: int) -> Variation:
@@ -28,10 +28,10 @@ def legs(g1):
     return LocoRunner.from_checkpoint(shipped_policy(), g1)
 
 
-def play(g1, legs, seed: int):
-    world = SharedWorld(g1, PICK_PLACE.scene, ["g1a"], harness=False, task=PICK_PLACE, seed=seed)
+def play(g1, legs, seed: int, task=PICK_PLACE):
+    world = SharedWorld(g1, task.scene, ["g1a"], harness=False, task=task, seed=seed)
     legs.reset()
-    plan = ExpertPlan(PICK_PLACE, g1, lambda: world.data.qpos.copy(), variation(seed), model=world.model)
+    plan = ExpertPlan(task, g1, lambda: world.data.qpos.copy(), variation(seed), model=world.model)
     seen = rehearse(world, {"g1a": plan}, plan.duration + 0.5, legs={"g1a": legs}, track=("can",))
     return world.task_status(), plan, seen
 
@@ -46,3 +46,13 @@ def test_the_expert_puts_the_can_in_the_tray(g1, legs):
     assert plan.failed is None and plan.phase == "wait"
     lifted = max(p[2] for p in seen.bodies["can"]) - seen.bodies["can"][0][2]
     assert lifted > 0.05  # carried over the tray's wall, not pushed along the table
+
+
+def test_the_expert_squats_picks_the_can_off_the_stool_and_stands_up_with_it(g1, legs):
+    """Seeds where it succeeded when measured (1000, 1001, 1002); two of three must."""
+    results = [play(g1, legs, s, SQUAT_PICK) for s in (1000, 1001, 1002)]
+    assert sum(status.success for status, _, _ in results) >= 2, [(st.detail, plan.failed) for st, plan, _ in results]
+    status, plan, seen = next(r for r in results if r[0].success)
+    assert plan.failed is None and plan.phase == "hold"
+    can_z = [p[2] for p in seen.bodies["can"]]
+    assert max(can_z) - can_z[0] > 0.2
