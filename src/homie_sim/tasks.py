@@ -14,9 +14,9 @@ Pick & Place: a can on a table, anywhere over 20 x 30 cm and +-30 deg of yaw in 
 the right hand (where a G1 reaches palm down without stepping: the workspace map in
 docs/pi-auto.md), goes into a
 tray that also starts at a random place; success once the can rests inside the tray,
-released, for 1 s. Squat Pick: the can stands on a 0.2 m stool in front of the robot, below
-where a standing G1's hands reach; success once it is held 0.2 m above where it stood with
-the robot back up (pelvis 0.65 m above its feet) for 2 s.
+released, for 1 s. Squat Pick: a taller can (16 cm) stands on a 0.3 m stool in front of the
+robot, below where a standing G1's hands reach; success once it is held 0.2 m above where it
+stood with the robot back up (pelvis 0.65 m above its feet) for 2 s.
 """
 
 from __future__ import annotations
