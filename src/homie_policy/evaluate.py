@@ -127,6 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit-s", type=float, default=40.0, help="an episode without success by then failed (default 40)")
     p.add_argument("--out", type=Path, help="failure videos and logs (default: CHECKPOINT/eval-SCENE)")
     p.add_argument("--port", type=int, default=7463, help="local Zenoh port of the processes started (default 7463)")
+    p.add_argument("--ensemble-k", type=float, metavar="K", help="passed to homie-policy (its --ensemble-k)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the figures as JSON")
     p.add_argument("--plot", type=Path, metavar="PNG", help="plot each episode's outcome and the failure reasons")
     return p
@@ -139,7 +140,8 @@ def run_episode(stack: SimStack, tape: CameraTape, args, seed: int) -> dict:
     policy = stack.spawn(f"policy-{seed}", [
         exe("homie-policy"), "--checkpoint", str(args.checkpoint), "--robot", ROBOT, "--connect", stack.endpoint,
         "--reset-scene", str(seed), "--source-id", str(POLICY_SOURCE), "--duration", str(args.limit_s + 15),
-        "--json", str(stack.logs / f"policy-{seed}.json")])
+        "--json", str(stack.logs / f"policy-{seed}.json"),
+        *([] if args.ensemble_k is None else ["--ensemble-k", str(args.ensemble_k)])])
     episode = None
     while True:
         v = stack.verdicts.latest
@@ -206,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             tape.close()
     summary = summarize(args.scene, args.checkpoint, episodes)
+    if args.ensemble_k is not None:
+        summary["ensemble_k"] = args.ensemble_k
     lo, hi = summary["ci95"]
     median = summary["time_to_success_s"]["median"]
     print(f"homie-policy eval: {args.scene}, {summary['successes']}/{summary['episodes']} succeeded "

@@ -58,6 +58,9 @@ def policy_run(argv: list[str]) -> int:
                    help="a simulated task scene: once holding the lease, start a new episode laid out for SEED "
                         "(-1: the next seed)")
     p.add_argument("--source-id", type=int, help="this source's id, 0..65535 (default: a random one)")
+    p.add_argument("--ensemble-k", type=float, metavar="K",
+                   help="temporal ensembling: chunk i (0 the newest) weighs exp(K i); negative favours the newest, "
+                        "-10 plays the newest chunk alone (default: driver.py's ENSEMBLE_K, older chunks weigh more)")
     p.add_argument("--json", type=Path, metavar="FILE")
     add_zenoh_args(p, role_default=DEFAULT_ENDPOINT)
     a = p.parse_args(argv)
@@ -80,7 +83,8 @@ def policy_run(argv: list[str]) -> int:
         return 2
     device = cockpit = None
     try:
-        device = PolicyInput(a.checkpoint, session, a.robot, profile)
+        device = PolicyInput(a.checkpoint, session, a.robot, profile,
+                             **({} if a.ensemble_k is None else {"ensemble_k": a.ensemble_k}))
         cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown)
         cockpit.take_control()
         if a.reset_scene is not None:

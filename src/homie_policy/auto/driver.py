@@ -61,7 +61,8 @@ class PolicyInput:
     name = "pi_auto"
 
     def __init__(self, checkpoint, session: zenoh.Session, robot: str, profile: RobotProfile,
-                 device: str = "cpu", threads: int | None = 1) -> None:
+                 device: str = "cpu", threads: int | None = 1, ensemble_k: float = ENSEMBLE_K) -> None:
+        self.ensemble_k = ensemble_k
         if device == "cpu" and threads:
             torch.set_num_threads(threads)  # two threads on a busy 2-core machine ran 10x slower here
         if is_lerobot_checkpoint(checkpoint):  # LeRobot's own (ACT, Diffusion, ...), trained on a homie dataset
@@ -130,7 +131,7 @@ class PolicyInput:
         now = time.monotonic()
         if not chunks or now - chunks[-1][0] > FRESH_S:
             return TeleopFrame()  # nothing valid: the robot holds
-        a = ensemble(chunks, now, self.fps, ENSEMBLE_K)
+        a = ensemble(chunks, now, self.fps, self.ensemble_k)
         n_arm, n_hand = len(self.profile.arm_idx), len(self.profile.hand_idx)
         return TeleopFrame(
             arms=a[:n_arm].astype(float), hands=a[n_arm:n_arm + n_hand].astype(float),
