@@ -120,7 +120,7 @@ def run(argv: list[str]) -> int:
     finally:
         if web is not None:
             web.stop()
-            for receiver in (web.video, web.outside):  # the robot's the page watches last
+            for receiver in (web.video, web.outside):  # those of the robot the page watched last
                 if receiver is not None:
                     receiver.close()
         cockpit.close()

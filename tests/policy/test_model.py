@@ -3,6 +3,7 @@ is strongest, and a clocked policy refuses to run without its clock."""
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -44,3 +45,28 @@ def test_a_clocked_policy_reads_the_clock_and_needs_it():
     assert torch.allclose(early[0], late[0]) and not torch.allclose(early[1], late[1])
     with pytest.raises(ValueError, match="pass t"):
         model.act(img, state)
+
+
+def test_the_layout_target_trains_the_image_encoder_and_leaves_the_actions_shape_alone():
+    torch.manual_seed(0)
+    model = ChunkPolicy(PolicyConfig(state_dim=5, action_dim=3, keypoints=4, time_input=True, aux_dim=8))
+    img, state, t = torch.randint(0, 255, (2, 72, 96, 3), dtype=torch.uint8), torch.zeros(2, 5), torch.zeros(2)
+    actions, where = model.forward_train(img, state, t)
+    assert actions.shape == (2, 10, 3) and where.shape == (2, 8)
+    assert torch.equal(model.forward_normalized(img, state, t), actions)
+    where.abs().sum().backward()  # the auxiliary loss alone reaches the CNN
+    assert model.image.net[0].weight.grad.abs().sum() > 0
+
+
+def test_a_layout_vector_is_each_prop_where_the_seed_put_it():
+    pytest.importorskip("mujoco", reason="the task scenes need the simulation extra")
+    from homie_policy.auto.data import layout_vector
+    from homie_sim.tasks import PICK_PLACE, layout
+
+    v, poses = layout_vector("pick-place", 1000), layout(PICK_PLACE, 1000)
+    can, tray = poses["can"], poses["tray"]
+    assert v.shape == (8,)
+    assert v[:4] == pytest.approx([can.x, can.y, np.cos(4 * can.yaw), np.sin(4 * can.yaw)], abs=1e-6)
+    assert v[4:] == pytest.approx([tray.x, tray.y, np.cos(4 * tray.yaw), np.sin(4 * tray.yaw)], abs=1e-6)
+    turned = layout_vector("pick-place", 1001)
+    assert not np.allclose(v, turned)

@@ -5,6 +5,10 @@ training never touches a codec; each frame's target is the chunk of the next `ch
 actions of its episode, padded with the last one and masked. Episodes a task scene judged
 failed (`homie/success` 0 in the episode table) are left out unless asked for: a policy
 should not learn how the expert dropped the can.
+
+An episode of a simulated task scene also names its seed (`homie/seed`), and the seed says
+where the scene laid its props out (`homie_sim.tasks.layout`): each frame then carries that
+layout as an auxiliary training target (`DemoArrays.layout`), which the policy never reads.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ class DemoArrays:
     action_names: list[str]
     fps: int
     camera_key: str
+    layout: np.ndarray | None = None  # [N, L] float32: where the episode's task scene laid its props out
 
     def chunks(self, chunk: int) -> tuple[np.ndarray, np.ndarray]:
         """([N, chunk, A] future actions, [N, chunk] mask of the real ones)."""
@@ -56,6 +61,34 @@ def _frames(path: Path, n: int, size: tuple[int, int]) -> np.ndarray:
     return np.stack(out)
 
 
+def layout_vector(task_name: str, seed: int) -> np.ndarray:
+    """Each prop of the layout, by name: x, y and its yaw as (cos 4 yaw, sin 4 yaw), a box and
+    a square tray looking the same every quarter turn."""
+    from homie_sim.tasks import TASKS, layout
+
+    poses = layout(TASKS[task_name], seed)
+    return np.array([v for name in sorted(poses) for p in (poses[name],)
+                     for v in (p.x, p.y, np.cos(4 * p.yaw), np.sin(4 * p.yaw))], dtype=np.float32)
+
+
+def episode_layouts(root: Path) -> dict[int, np.ndarray]:
+    """episode index -> its layout vector, for the episodes a known task scene laid out from a
+    seed (none where the simulation library is not installed: then no auxiliary target)."""
+    try:
+        from homie_sim.tasks import TASKS
+    except ImportError:
+        return {}
+    by_description = {t.description: name for name, t in TASKS.items()}
+    out: dict[int, np.ndarray] = {}
+    for f in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        t = pq.read_table(f).to_pydict()
+        for idx, tasks, seed in zip(t["episode_index"], t.get("tasks", []), t.get("homie/seed", [])):
+            name = by_description.get((tasks or [None])[0])
+            if name is not None and seed is not None and seed >= 0:
+                out[int(idx)] = layout_vector(name, int(seed))
+    return out
+
+
 def episode_verdicts(root: Path) -> dict[int, int]:
     """episode index -> 1 (success), 0 (failed) or -1 (no task judged it), from meta/episodes."""
     out: dict[int, int] = {}
@@ -75,8 +108,8 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
     if len(cams) != 1:
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
-    verdicts = episode_verdicts(root)
-    images, state, action, episode, times = [], [], [], [], []
+    verdicts, layouts = episode_verdicts(root), episode_layouts(root)
+    images, state, action, episode, times, where = [], [], [], [], [], []
     for ep in range(info["total_episodes"]):
         if verdicts.get(ep, -1) == 0 and not include_failed:
             continue
@@ -87,9 +120,11 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         action.append(np.asarray(table["action"], dtype=np.float32))
         episode.append(np.full(n, ep))
         times.append(np.asarray(table["timestamp"], dtype=np.float32).reshape(n))
+        where.append(np.repeat(layouts[ep][None], n, axis=0) if ep in layouts else None)
         images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
     if not state:
         failed = sum(v == 0 for v in verdicts.values())
         raise ValueError(f"{root}: no episodes to train on" + (f" ({failed} failed ones left out)" if failed else ""))
     return DemoArrays(np.concatenate(images), np.concatenate(state), np.concatenate(action), np.concatenate(episode),
-                      np.concatenate(times), feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key)
+                      np.concatenate(times), feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key,
+                      None if any(w is None for w in where) else np.concatenate(where))

@@ -15,6 +15,10 @@ Two optional inputs, off in the first checkpoints (so they load as they were tra
   its timestamps the same way), one token. The expert's
   phases are timed: with the can hidden under the open hand, image and joints look the
   same while it hovers and just before it goes down, and only the clock tells them apart.
+
+And one for training only, `aux_dim`: an extra decoder query whose output is trained to say
+where the task scene laid its props out (data.py), so that the image encoder learns to find
+the can and the tray; the actions never read it directly, and deployment does not need it.
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ class PolicyConfig:
     layers: int = 2
     keypoints: int = 0  # spatial-softmax keypoint tokens (0: none)
     time_input: bool = False  # a token for the seconds since the robot began to follow the policy
+    aux_dim: int = 0  # an extra decoder query trained to say where the scene's props started (0: none)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -98,8 +103,9 @@ class ChunkPolicy(nn.Module):
         dec = nn.TransformerDecoderLayer(d, cfg.heads, 2 * d, dropout=0.0, batch_first=True)
         self.encoder = nn.TransformerEncoder(enc, cfg.layers)
         self.decoder = nn.TransformerDecoder(dec, cfg.layers)
-        self.queries = nn.Parameter(torch.randn(1, cfg.chunk, d) * 0.02)
+        self.queries = nn.Parameter(torch.randn(1, cfg.chunk + (1 if cfg.aux_dim else 0), d) * 0.02)
         self.head = nn.Linear(d, cfg.action_dim)
+        self.aux_head = nn.Linear(d, cfg.aux_dim) if cfg.aux_dim else None
         self.register_buffer("state_mean", torch.zeros(cfg.state_dim))
         self.register_buffer("state_std", torch.ones(cfg.state_dim))
         self.register_buffer("action_mean", torch.zeros(cfg.action_dim))
@@ -114,6 +120,11 @@ class ChunkPolicy(nn.Module):
                            t: torch.Tensor | None = None) -> torch.Tensor:
         """images [B, H, W, 3] uint8, state [B, S] raw, t [B] s since the robot began to follow
         the policy (read only with `time_input`) -> normalized actions [B, chunk, A]."""
+        return self.forward_train(images, state, t)[0]
+
+    def forward_train(self, images: torch.Tensor, state: torch.Tensor,
+                      t: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """(normalized actions [B, chunk, A], the auxiliary output [B, aux_dim] or None)."""
         x = images.permute(0, 3, 1, 2).float() / 255.0
         s = (state - self.state_mean) / self.state_std
         grid, fine = self.image(x)
@@ -126,7 +137,9 @@ class ChunkPolicy(nn.Module):
             u = t.float()[:, None] / CLOCK_S
             tokens.append(self.clock(torch.cat([u, torch.tanh(u)], dim=1))[:, None])
         memory = self.encoder(torch.cat(tokens, dim=1))
-        return self.head(self.decoder(self.queries.expand(len(state), -1, -1), memory))
+        out = self.decoder(self.queries.expand(len(state), -1, -1), memory)
+        actions = self.head(out[:, :self.cfg.chunk])
+        return actions, (self.aux_head(out[:, self.cfg.chunk]) if self.aux_head is not None else None)
 
     @torch.no_grad()
     def act(self, images: torch.Tensor, state: torch.Tensor, t: torch.Tensor | None = None) -> torch.Tensor:

@@ -49,6 +49,11 @@ class TrainConfig:
         "spatial-softmax keypoint tokens (model.py; 0: the first checkpoints' image grid alone)"))
     time_input: bool = field(default=True, metadata=opt(
         "the policy reads the seconds since the robot began to follow it (model.py)"))
+    layout_aux: float = field(default=1.0, metadata=opt(
+        "weight of the auxiliary target, where the task scene laid its props out (data.py; 0: none)"))
+    layout_aux_s: float = field(default=6.0, metadata=opt(
+        "the auxiliary target is trained on frames this early in their episode, before anything is moved",
+        unit="s"))
     time_jitter_s: float = field(default=0.5, metadata=opt(
         "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
 
@@ -75,9 +80,10 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     rng = np.random.default_rng(cfg.seed)
     demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed)
     targets, mask = demos.chunks(cfg.chunk)
+    aux = demos.layout if cfg.layout_aux > 0 else None
     pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
                         width=demos.images.shape[2], height=demos.images.shape[1], keypoints=cfg.keypoints,
-                        time_input=cfg.time_input)
+                        time_input=cfg.time_input, aux_dim=0 if aux is None else aux.shape[1])
     model = ChunkPolicy(pcfg).to(cfg.device)
     s_mean, s_std = _stats(demos.state)
     a_mean, a_std = _stats(demos.action)
@@ -86,6 +92,10 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     dev = cfg.device
     images, state = torch.from_numpy(demos.images).to(dev), torch.from_numpy(demos.state).to(dev)
     clock = torch.from_numpy(demos.time).to(dev)
+    if aux is not None:
+        aux_mean, aux_std = _stats(aux)
+        aux_target = torch.from_numpy(((aux - aux_mean) / aux_std).astype(np.float32)).to(dev)
+        aux_weight = torch.from_numpy((demos.time < cfg.layout_aux_s).astype(np.float32)).to(dev)
     target = torch.from_numpy(((targets - a_mean) / a_std).astype(np.float32)).to(dev)
     weight = torch.from_numpy(mask.astype(np.float32)).to(dev)[..., None]
     out.mkdir(parents=True, exist_ok=True)
@@ -101,9 +111,13 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
         task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
         for step in range(1, cfg.steps + 1):
             idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
-            pred = model.forward_normalized(shifted(images[idx], cfg.shift_px, gen), state[idx],
-                                        clock[idx] + (torch.rand(cfg.batch, generator=gen) * 2 - 1).to(dev) * cfg.time_jitter_s)
+            pred, where = model.forward_train(shifted(images[idx], cfg.shift_px, gen), state[idx],
+                                              clock[idx] + (torch.rand(cfg.batch, generator=gen) * 2 - 1).to(dev) * cfg.time_jitter_s)
             loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
+            if where is not None:
+                w = aux_weight[idx][:, None]
+                aux_loss = ((where - aux_target[idx]).abs() * w).sum() / (w.sum().clamp(min=1.0) * where.shape[-1])
+                loss = loss + cfg.layout_aux * aux_loss
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
