@@ -1,7 +1,7 @@
 """Behaviour cloning of the chunk policy on recorded demonstrations, on CPU or GPU.
 
 L1 between predicted and demonstrated chunks in normalized units, masked past the end of
-each episode; AdamW. Each training image is shifted by a few pixels at random (the camera
+each episode, plus (for task scenes) the L1 of the layout target (model.py); AdamW. Each training image is shifted by a few pixels at random (the camera
 of another episode never sits exactly where the demonstrations' did: the robot sways).
 Writes the checkpoint (weights, config, normalization and feature names in one file)
 every `save_every` steps and at the end, so a long run can be evaluated while it goes on,
@@ -113,17 +113,17 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
             idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
             pred, where = model.forward_train(shifted(images[idx], cfg.shift_px, gen), state[idx],
                                               clock[idx] + (torch.rand(cfg.batch, generator=gen) * 2 - 1).to(dev) * cfg.time_jitter_s)
-            loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
+            act_loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
+            aux_loss = torch.zeros(())
             if where is not None:
                 w = aux_weight[idx][:, None]
                 aux_loss = ((where - aux_target[idx]).abs() * w).sum() / (w.sum().clamp(min=1.0) * where.shape[-1])
-                loss = loss + cfg.layout_aux * aux_loss
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            (act_loss + cfg.layout_aux * aux_loss).backward()
             opt.step()
             if step % 10 == 0 or step == cfg.steps:
-                rows.append((step, loss.item(), time.monotonic() - t0))
-                bar.update(task, completed=step, loss=loss.item(), rate=step / max(1e-9, time.monotonic() - t0))
+                rows.append((step, act_loss.item(), time.monotonic() - t0, aux_loss.item()))
+                bar.update(task, completed=step, loss=act_loss.item(), rate=step / max(1e-9, time.monotonic() - t0))
             if step % cfg.save_every == 0 or step == cfg.steps:
                 _save(out, model, {**meta, "step": step}, rows)
     summary = {"final_loss": rows[-1][1], "first_loss": rows[0][1], "steps": cfg.steps, "frames": int(len(state)),
@@ -141,7 +141,7 @@ def _save(out: Path, model: ChunkPolicy, meta: dict, rows: list) -> None:
     tmp.replace(out / CHECKPOINT)
     with open(out / "loss.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["step", "loss", "seconds"])
+        w.writerow(["step", "loss", "seconds", "aux"])  # loss: the actions' L1; aux: the layout's
         w.writerows(rows)
 
 
