@@ -1,6 +1,7 @@
 """π_auto's network: the first checkpoints still load, the keypoints point where the image
 is strongest, and a clocked policy refuses to run without its clock."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,8 @@ import torch
 from homie_policy.auto.model import ChunkPolicy, Keypoints, PolicyConfig
 from homie_policy.auto.train import load_policy
 
-SHIPPED = Path(__file__).resolve().parents[2] / "artifacts" / "pi_auto" / "pick-place"
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "pi_auto"
+SHIPPED = ARTIFACTS / "pick-place"
 
 
 def test_the_first_shipped_checkpoint_loads_without_the_new_inputs():
@@ -19,6 +21,18 @@ def test_the_first_shipped_checkpoint_loads_without_the_new_inputs():
     cfg = model.cfg
     out = model.act(torch.zeros(1, cfg.height, cfg.width, 3, dtype=torch.uint8), torch.zeros(1, cfg.state_dim))
     assert out.shape == (1, cfg.chunk, cfg.action_dim) and torch.isfinite(out).all()
+
+
+def test_the_shipped_squat_pick_checkpoint_reads_keypoints_and_the_clock_and_is_under_20_mb():
+    model, meta = load_policy(ARTIFACTS / "squat-pick")
+    cfg = model.cfg
+    assert cfg.keypoints == 32 and cfg.time_input and meta["episodes"] > 50
+    out = model.act(torch.zeros(1, cfg.height, cfg.width, 3, dtype=torch.uint8), torch.zeros(1, cfg.state_dim),
+                    torch.tensor([3.0]))
+    assert out.shape == (1, cfg.chunk, cfg.action_dim) and torch.isfinite(out).all()
+    for task in ("pick-place", "squat-pick"):
+        assert (ARTIFACTS / task / "policy.pt").stat().st_size < 20e6
+        assert {"successes", "episodes", "ci95"} <= set(json.loads((ARTIFACTS / task / "eval.json").read_text()))
 
 
 def test_a_keypoint_is_the_expected_position_of_its_map():
