@@ -1,8 +1,9 @@
 """Behaviour cloning of the chunk policy on recorded demonstrations, on CPU or GPU.
 
 L1 between predicted and demonstrated chunks in normalized units, masked past the end of
-each episode, plus (for task scenes) the L1 of the layout target (model.py); AdamW. Each training image is shifted by a few pixels at random (the camera
-of another episode never sits exactly where the demonstrations' did: the robot sways).
+each episode, plus, if asked, the L1 of the layout target (model.py); AdamW. Each training
+image is shifted by a few pixels at random (the camera of another episode never sits
+exactly where the demonstrations' did: the robot sways).
 Writes the checkpoint (weights, config, normalization and feature names in one file)
 every `save_every` steps and at the end, so a long run can be evaluated while it goes on,
 with a CSV of the loss and its plot; a progress bar shows steps per second.
@@ -49,7 +50,8 @@ class TrainConfig:
         "spatial-softmax keypoint tokens (model.py; 0: the first checkpoints' image grid alone)"))
     time_input: bool = field(default=True, metadata=opt(
         "the policy reads the seconds since the robot began to follow it (model.py)"))
-    layout_aux: float = field(default=1.0, metadata=opt(
+    # Off by default: tried once on Pick & Place (weight 1), it did not change the outcome (docs/pi-auto.md).
+    layout_aux: float = field(default=0.0, metadata=opt(
         "weight of the auxiliary target, where the task scene laid its props out (data.py; 0: none)"))
     layout_aux_s: float = field(default=6.0, metadata=opt(
         "the auxiliary target is trained on frames this early in their episode, before anything is moved",
