@@ -37,14 +37,13 @@ def saved_episodes(out: Path) -> int:
 def stored_verdicts(out: Path, since: int = 0) -> dict[int, bool]:
     """seed -> success, as the recorder stored it with each episode from index `since` on (the
     parts of a split one agree)."""
-    import pyarrow.parquet as pq
+    from homie_policy.recorder.dataset import episode_rows
 
     found: dict[int, bool] = {}
-    for f in sorted((out / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
-        t = pq.read_table(f).to_pydict()
-        for idx, seed, ok in zip(t["episode_index"], t.get("homie/seed", []), t.get("homie/success", [])):
-            if idx >= since and seed is not None and seed >= 0 and ok in (0, 1):
-                found[int(seed)] = bool(ok)
+    for row in episode_rows(out):
+        seed, ok = row.get("homie/seed"), row.get("homie/success")
+        if row["episode_index"] >= since and seed is not None and seed >= 0 and ok in (0, 1):
+            found[seed] = bool(ok)
     return found
 
 

@@ -139,3 +139,15 @@ def test_bad_episodes_are_refused_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="action"):
         w.append(bad)
     assert not (tmp_path / "data").exists() and w.episodes == []
+
+
+def test_the_collector_reads_the_verdicts_the_recorder_stored_seed_zero_included(tmp_path):
+    from homie_policy.collect import stored_verdicts
+
+    w = LeRobotWriter(tmp_path, SPEC)
+    for seed, ok in ((0, True), (1, False), (2, None)):  # None: no task judged it
+        e = episode(5, seed)
+        e.success, e.seed = ok, seed
+        w.append(e)
+    assert stored_verdicts(tmp_path) == {0: True, 1: False}
+    assert stored_verdicts(tmp_path, since=1) == {1: False}

@@ -73,7 +73,7 @@ def test_the_layout_target_trains_the_image_encoder_and_leaves_the_actions_shape
 
 
 def test_a_layout_vector_is_each_prop_where_the_seed_put_it():
-    pytest.importorskip("mujoco", reason="the task scenes need the simulation extra")
+    pytest.importorskip("mujoco", reason="the task scenes' layouts need MuJoCo: pip install -e '.[sim]' (the test extra has it)")
     from homie_policy.auto.data import layout_vector
     from homie_sim.tasks import PICK_PLACE, layout
 

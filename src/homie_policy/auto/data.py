@@ -22,6 +22,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from homie_policy.recorder import videofile
+from homie_policy.recorder.dataset import episode_rows
 
 
 @dataclass
@@ -67,8 +68,8 @@ def layout_vector(task_name: str, seed: int) -> np.ndarray:
     from homie_sim.tasks import TASKS, layout
 
     poses = layout(TASKS[task_name], seed)
-    return np.array([v for name in sorted(poses) for p in (poses[name],)
-                     for v in (p.x, p.y, np.cos(4 * p.yaw), np.sin(4 * p.yaw))], dtype=np.float32)
+    return np.array([[poses[n].x, poses[n].y, np.cos(4 * poses[n].yaw), np.sin(4 * poses[n].yaw)]
+                     for n in sorted(poses)], dtype=np.float32).ravel()
 
 
 def episode_layouts(root: Path) -> dict[int, np.ndarray]:
@@ -80,27 +81,21 @@ def episode_layouts(root: Path) -> dict[int, np.ndarray]:
         return {}
     by_description = {t.description: name for name, t in TASKS.items()}
     out: dict[int, np.ndarray] = {}
-    for f in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
-        t = pq.read_table(f).to_pydict()
-        for idx, tasks, seed in zip(t["episode_index"], t.get("tasks", []), t.get("homie/seed", [])):
-            name = by_description.get((tasks or [None])[0])
-            if name is not None and seed is not None and seed >= 0:
-                out[int(idx)] = layout_vector(name, int(seed))
+    for row in episode_rows(root):
+        name, seed = by_description.get((row.get("tasks") or [None])[0]), row.get("homie/seed")
+        if name is not None and seed is not None and seed >= 0:
+            out[row["episode_index"]] = layout_vector(name, seed)
     return out
 
 
 def episode_verdicts(root: Path) -> dict[int, int]:
     """episode index -> 1 (success), 0 (failed) or -1 (no task judged it), from meta/episodes."""
-    out: dict[int, int] = {}
-    for f in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
-        t = pq.read_table(f).to_pydict()
-        for idx, ok in zip(t["episode_index"], t.get("homie/success", [-1] * len(t["episode_index"]))):
-            out[int(idx)] = int(ok)
-    return out
+    return {row["episode_index"]: int(row.get("homie/success", -1)) for row in episode_rows(root)}
 
 
-def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: bool = False) -> DemoArrays:
-    """`size` is (width, height) of the model's input."""
+def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: bool = False,
+               with_layout: bool = False) -> DemoArrays:
+    """`size` is (width, height) of the model's input; `with_layout`: fill `DemoArrays.layout`."""
     root = Path(root)
     info = json.loads((root / "meta/info.json").read_text())
     feats = info["features"]
@@ -108,7 +103,7 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
     if len(cams) != 1:
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
-    verdicts, layouts = episode_verdicts(root), episode_layouts(root)
+    verdicts, layouts = episode_verdicts(root), episode_layouts(root) if with_layout else {}
     images, state, action, episode, times, where = [], [], [], [], [], []
     for ep in range(info["total_episodes"]):
         if verdicts.get(ep, -1) == 0 and not include_failed:

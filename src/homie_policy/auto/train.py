@@ -80,9 +80,9 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed)
+    demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed, with_layout=cfg.layout_aux > 0)
     targets, mask = demos.chunks(cfg.chunk)
-    aux = demos.layout if cfg.layout_aux > 0 else None
+    aux = demos.layout
     pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
                         width=demos.images.shape[2], height=demos.images.shape[1], keypoints=cfg.keypoints,
                         time_input=cfg.time_input, aux_dim=0 if aux is None else aux.shape[1])

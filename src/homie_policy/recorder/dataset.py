@@ -156,6 +156,15 @@ def _merge_stats(parts: list[dict]) -> dict:
     return out
 
 
+
+def episode_rows(root: Path) -> list[dict]:
+    """Every row of meta/episodes (index, length, the homie/ columns: success, seed,
+    intervention, ...), by episode index."""
+    rows = []
+    for path in sorted((Path(root) / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
+        rows.extend(pq.read_table(path).to_pylist())
+    return sorted(rows, key=lambda r: r["episode_index"])
+
 class LeRobotWriter:
     """Opens (or creates) a dataset folder and appends finished episodes to it."""
 
@@ -186,10 +195,7 @@ class LeRobotWriter:
                                "or shapes); record into a new folder")
 
     def _load_episode_rows(self) -> list[dict]:
-        rows = []
-        for path in sorted((self.root / "meta" / "episodes").glob("chunk-*/file-*.parquet")):
-            rows.extend(pq.read_table(path).to_pylist())
-        rows.sort(key=lambda r: r["episode_index"])
+        rows = episode_rows(self.root)
         if [r["episode_index"] for r in rows] != list(range(len(rows))):
             raise DatasetError(f"{self.root}: episode rows are not 0..{len(rows) - 1}; the folder was edited by hand?")
         return rows
