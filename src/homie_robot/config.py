@@ -22,6 +22,9 @@ class RobotServiceConfig:
     arms_at_physics_rate: bool = field(default=True, metadata=opt(
         "sim: arm, hand and waist targets reach the PD before every physics step (500 Hz); off: once per control "
         "tick (50 Hz), the old path, for comparison"))
+    arm_catch_up_ms: float = field(default=6.0, metadata=opt(
+        "sim: a packet that came while the physics was a step behind still reaches the PD, in turn, if it is younger "
+        "than this; older ones are overtaken by the newest (0: only the newest packet is ever applied)", unit="ms"))
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1

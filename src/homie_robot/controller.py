@@ -38,6 +38,7 @@ class Controller:
         locomotion: LocoRunner | None = None,
         at_physics_rate: bool = True,
         period_wall_s: float | None = None,
+        catch_up_s: float = 0.0,
     ) -> None:
         self.profile = profile
         self.backend = backend
@@ -67,6 +68,7 @@ class Controller:
         self.applied_packets = 0  # accepted packets whose targets reached the PD
         self.applied_log = LatencyLog()  # t_applied - t_send (ns) of each, drained once a second into the state
         self._applied: AcceptedCommand | None = None
+        self.catch_up_ns = int(catch_up_s * 1e9)  # packets this young are applied in turn, not skipped (intake.next_after)
         # A simulator steps a period's physics in a burst, then the loop sleeps: the steps
         # happen early, and a packet arriving in the sleep waits for the next tick anyway.
         # Paced, each physics step waits for its own moment of wall time (a control period of
@@ -92,8 +94,10 @@ class Controller:
 
         if sup.changed:
             self._on_enter(mode, now_ns, r)
+        head = latest
         if sup.driving and latest is not None:
-            self._follow(latest, now_ns)
+            head = self._fresh(now_ns) or latest  # a packet left behind by the last period goes first
+            self._follow(head, now_ns)
         elif mode == "home":
             goal = pr.default_pose[self._upper]
             self.shaper.set_desired(self._upper, self._motion.at(now_ns, goal))
@@ -118,10 +122,10 @@ class Controller:
             self.nonfinite_targets += 1
             targets = np.where(finite, targets, r.q)
         self.backend.set_targets(targets, kp, kd)
-        if latest is not None and latest.t_applied_ns == 0 and sup.driving:
-            latest.t_applied_ns = time.time_ns()
-        if latest is not None and latest is not self._applied and sup.driving:
-            self._mark_applied(latest)
+        if head is not None and head.t_applied_ns == 0 and sup.driving:
+            head.t_applied_ns = time.time_ns()
+        if head is not None and head is not self._applied and sup.driving:
+            self._mark_applied(head)
         if self.substeps > 1:
             # Slots from the tick's start: the work above (π_loco, the supervisor) eats into the
             # first one, not into every one.
@@ -141,15 +145,15 @@ class Controller:
         step waits for its own moment again, so the physics never runs more than one step
         ahead of the wall clock."""
         self._substep += 1
-        cmd = self._fresh()
+        cmd = self._fresh(time.monotonic_ns())
         if self.pace_s is not None and cmd is None:
             deadline = self._tick_mono + self._substep * self.pace_s
             while cmd is None and (delay := deadline - time.monotonic()) > 0:
                 self.intake.arrived.clear()
-                cmd = self._fresh()
+                cmd = self._fresh(time.monotonic_ns())
                 if cmd is None:
                     self.intake.arrived.wait(delay)
-                    cmd = self._fresh()
+                    cmd = self._fresh(time.monotonic_ns())
         if cmd is not None:
             self._follow(cmd, time.monotonic_ns())
             cmd.t_applied_ns = cmd.t_applied_ns or time.time_ns()
@@ -162,16 +166,19 @@ class Controller:
         self.applied_packets += 1
         self.applied_log.add(cmd.t_applied_ns - cmd.packet.t_send_ns)
 
-    def _fresh(self) -> AcceptedCommand | None:
-        """The newest packet if it is not applied yet and may drive now (teleop or auto, the engaged holder's)."""
+    def _fresh(self, now_ns: int) -> AcceptedCommand | None:
+        """The next packet not applied yet that may drive now (teleop or auto, the engaged holder's):
+        the oldest of those younger than the catch-up age, else the newest."""
         sup = self.supervisor
         if sup.mode not in ("teleop", "auto"):
             return None
-        cmd = self.intake.newest()
-        if cmd is None or cmd is self._applied or cmd.packet.lease_epoch != sup.engaged_epoch \
-                or not self.lease.allows(cmd.packet.source_id, cmd.packet.lease_epoch):
-            return None
-        return cmd
+        epoch = sup.engaged_epoch
+
+        def usable(cmd: AcceptedCommand) -> bool:
+            p = cmd.packet
+            return p.lease_epoch == epoch and self.lease.allows(p.source_id, p.lease_epoch)
+
+        return self.intake.next_after(self._applied, now_ns, self.catch_up_ns, usable)
 
     def lying(self) -> bool:
         """The robot is tilted past the fall detector's limit (on the floor, most likely)."""

@@ -12,9 +12,11 @@ cannot move the sequence window and lock the holder out.
 
 from __future__ import annotations
 
+import collections
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,6 +30,7 @@ log = logging.getLogger("homie.robot")
 SEQ_MOD = 1 << 32
 SEQ_HALF = 1 << 31
 CLAMP_TOLERANCE = 1e-6  # rad, m, m/s: well above float32 rounding of values near 1
+RECENT = 16  # accepted packets kept for a control loop catching up: 32 ms at 500 Hz
 
 
 def seq_newer(seq: int, last: int) -> bool:
@@ -76,6 +79,9 @@ class CommandIntake:
         self.counters = IntakeCounters()
         self.latency = LatencyLog()
         self.latest: AcceptedCommand | None = None
+        # The last few accepted packets, oldest first: a control loop that fell a step behind
+        # applies each in turn (`next_after`) rather than only the newest.
+        self.recent: collections.deque[AcceptedCommand] = collections.deque(maxlen=RECENT)
         self.arrived = threading.Event()  # set on every accepted packet: a paced physics step may go at once
         self._lock = threading.Lock()
         self._last_seq: int | None = None
@@ -112,6 +118,7 @@ class CommandIntake:
             self.counters.accepted += 1
             self.latency.add(t_recv_ns - p.t_send_ns)
             self.latest = self._clamp(p, t_recv_ns)
+            self.recent.append(self.latest)
         self.arrived.set()
         return None
 
@@ -154,6 +161,32 @@ class CommandIntake:
         """The latest accepted packet, without the counters: cheap enough for every physics step."""
         with self._lock:
             return self.latest
+
+    def next_after(self, applied: AcceptedCommand | None, now_ns: int, max_age_ns: int,
+                   usable: Callable[[AcceptedCommand], bool]) -> AcceptedCommand | None:
+        """The packet to apply next: the oldest usable one accepted after `applied` that is
+        younger than `max_age_ns`, else the newest usable one; None if `applied` is the newest.
+
+        Why not always the newest: the cockpit sends as fast as the physics steps (500 Hz),
+        so two packets often arrive within one step or while a tick runs π_loco, and the
+        older one would never reach the PD. Taken in turn, each packet gets a step; the age
+        limit keeps a burst after a stall from being replayed late (0: the newest only).
+        `now_ns` is on the clock of the packets' `mono_ns`.
+        """
+        with self._lock:
+            items = list(self.recent)
+        start = 0
+        for i in range(len(items) - 1, -1, -1):
+            if items[i] is applied:
+                start = i + 1
+                break
+        after = [c for c in items[start:] if usable(c)]
+        if not after:
+            return None
+        for c in after[:-1]:
+            if now_ns - c.mono_ns < max_age_ns:
+                return c
+        return after[-1]
 
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:

@@ -115,7 +115,7 @@ class RobotService:
         self.controller = Controller(
             profile, backend, self.intake, self.lease, cfg.safety, cfg.control_hz, cfg.upper_body_max_vel,
             cfg.hand_max_vel, locomotion, cfg.arms_at_physics_rate,
-            period_wall_s=1.0 / (cfg.control_hz * cfg.speed),
+            period_wall_s=1.0 / (cfg.control_hz * cfg.speed), catch_up_s=cfg.arm_catch_up_ms / 1000.0,
         )
         self._ticks = 0
         self._clock_id = clock_id()

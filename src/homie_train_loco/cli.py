@@ -1,4 +1,4 @@
-"""`homie-train-loco --config FILE [--resume STATE]`: train π_loco with HOMIE's recipe."""
+"""`homie-train-loco --config FILE [--resume STATE | --init STATE]`: train π_loco with HOMIE's recipe."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ def build_parser() -> argparse.ArgumentParser:
     shipped = ", ".join(sorted(f.stem for f in CONFIGS_DIR.glob("*.toml")))
     p.add_argument("--config", help=f"training TOML: a file, or a shipped config by name ({shipped})")
     p.add_argument("--resume", type=Path, metavar="STATE", help="state.pt to continue from (exactly)")
+    p.add_argument("--init", type=Path, metavar="STATE", help="with --config: a new run from this state's networks "
+                   "only (inputs the config's profile adds start at zero weight; optimizers and envs fresh)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's run.out_dir)")
     p.add_argument("--iterations", type=int, help="stop at this iteration count (default: the config's)")
     p.add_argument("--export", type=Path, metavar="NPZ", help="with --resume: only export the policy (weights + profile) and exit")
@@ -34,7 +36,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if cfg is not None and args.no_progress:
         cfg.run.progress = False
-    if args.resume:
+    if args.init and (args.resume or cfg is None):
+        print("homie-train-loco: error: --init needs --config and no --resume", file=sys.stderr)
+        return 2
+    if args.init:
+        trainer = Trainer.warm_start(args.init, cfg, args.out)
+    elif args.resume:
         trainer = Trainer.resume(args.resume, args.out, cfg)
         if args.no_progress:
             trainer.cfg.run.progress = False

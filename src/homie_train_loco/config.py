@@ -97,6 +97,9 @@ class RewardConfig:
             "joint_tracking": -0.1, "feet_contact_force": -2.5e-4, "action_vanish": -1.0,
             # the paper's table lists +2.5e-4 for |v_z F_z|, which would pay for stamping: a penalty here
             "contact_momentum": -2.5e-4,
+            # not in the paper: feet whose contact keeps to the observation's gait clock while a
+            # motion is asked for (a profile with gait_period_s; none in the paper's)
+            "gait_contact": 0.0,
         }
     )
     # Left out of the paper's table: "dof vel limit" (our G1 profile has no joint speed limits).
@@ -107,6 +110,7 @@ class RewardConfig:
     min_feet_distance: float = 0.2
     max_feet_distance: float = 0.35
     foot_rest_height: float = 0.036  # ankle-roll origin above the floor when the sole is flat
+    gait_stance: float = 0.55  # share of the gait clock's period each foot should stand (gait_contact)
 
 
 @dataclass

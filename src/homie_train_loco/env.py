@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from homie_robot.loco.observation import build_frame, projected_gravity
+from homie_robot.loco.observation import build_frame, gait_phase, projected_gravity
 from homie_robot.loco.profile import PolicyProfile, load_policy_profile
 from mujoco import rollout
 
@@ -236,7 +236,7 @@ class VecEnv:
     def _clean_frame(self, k: dict[str, np.ndarray]) -> np.ndarray:
         lay = self.lay
         return build_frame(self.policy, self.command, k["ang_vel"], k["gravity"], k["q"][:, lay.obs_idx] - self.q0_obs,
-                           k["dq"][:, lay.obs_idx], self.action).astype(np.float32)
+                           k["dq"][:, lay.obs_idx], self.action, self.t).astype(np.float32)
 
     def _obs_now(self) -> tuple[np.ndarray, np.ndarray]:
         """Actor history (noise added) and critic input from the current physics state."""
@@ -319,7 +319,7 @@ class VecEnv:
             base_lin_vel=k["body_lin_vel"], action=self.action, action_prev=self.action_prev,
             action_prev2=self.action_prev2, foot_pos=foot_pos, foot_vel=foot_vel, foot_force=con[:, :, 1:],
             contact=contact, first_contact=first, air_time=air_before, feet_lateral=lateral(foot_pos),
-            knees_lateral=lateral(knee_pos))
+            knees_lateral=lateral(knee_pos), gait_phase=gait_phase(p, self.t) if p.gait_period_s > 0 else None)
         terms = R.terms(sdata, cfg.rewards)
         reward = R.total(terms, cfg.rewards)
         fell = (np.linalg.norm(k["gravity"][:, :2], axis=1) > cfg.env.fall_gravity_xy) | ~np.isfinite(self.phys).all(1)

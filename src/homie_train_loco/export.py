@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from homie_robot.loco.profile import resolved_text
+
 from .networks import ActorCritic
 
 POLICY_SUFFIX = ".npz"
@@ -25,11 +27,13 @@ KEPT = ("estimator.net.", "actor.")  # the deployed computation's layers (Deploy
 
 
 def profile_text(policy_profile: str, name: str) -> str:
-    """The policy profile the trainer used, renamed: the checkpoint sees and drives exactly that."""
+    """The policy profile the trainer used, renamed and written out whole (no `extends`): the
+    checkpoint sees and drives exactly that, whatever later becomes of the shipped profiles."""
     if policy_profile.endswith(".toml"):
         text = Path(policy_profile).read_text()
     else:
         text = resources.files("homie_robot.loco").joinpath(f"profiles/{policy_profile}.toml").read_text()
+    text = resolved_text(text, policy_profile)
     header = f"# Exported by homie-train-loco from profile {policy_profile!r}.\n"
     return header + re.sub(r'(?m)^name = ".*"$', f'name = "{name}"', text, count=1)
 

@@ -53,6 +53,7 @@ class StepData:
     air_time: np.ndarray  # [N, 2] s in the air before this first contact
     feet_lateral: np.ndarray  # [N] |y_left - y_right| in the heading frame
     knees_lateral: np.ndarray  # [N]
+    gait_phase: np.ndarray | None = None  # [N] in [0, 1), the observation's gait clock; None: the profile has none
 
 
 def knee_term(height: np.ndarray, height_cmd: np.ndarray, q_knee: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -64,6 +65,15 @@ def knee_term(height: np.ndarray, height_cmd: np.ndarray, q_knee: np.ndarray, lo
     """
     q_hat = (q_knee - lo) / (hi - lo)
     return np.abs((height - height_cmd)[:, None] * (q_hat - 0.5)).sum(axis=1)
+
+
+def gait_contact(phase: np.ndarray | None, contact: np.ndarray, stance: float) -> np.ndarray:
+    """Feet (0, 1 or 2) whose contact keeps to the clock: the left foot on the ground in the
+    first `stance` of the period and in the air after, the right half a period later."""
+    if phase is None:
+        return np.zeros(len(contact))
+    legs = np.stack([phase, np.mod(phase + 0.5, 1.0)], axis=1)
+    return ((legs < stance) == contact).sum(axis=1)
 
 
 def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
@@ -111,6 +121,7 @@ def terms(s: StepData, cfg: RewardConfig) -> dict[str, np.ndarray]:
         "feet_contact_force": np.maximum(f_z - cfg.max_contact_force, 0.0).sum(axis=1),
         "contact_momentum": np.abs(s.foot_vel[:, :, 2] * f_z).sum(axis=1),
         "action_vanish": (np.maximum(s.action - s.action_high, 0.0) + np.maximum(s.action_low - s.action, 0.0)).sum(axis=1),
+        "gait_contact": gait_contact(s.gait_phase, s.contact, cfg.gait_stance) * moving,
     }
     if not cfg.knee_enabled:
         out.pop("knee")

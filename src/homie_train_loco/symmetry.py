@@ -2,7 +2,8 @@
 
 A mirror is an index array `perm` and a sign array `sign`: mirror(x) = x[..., perm] * sign.
 Left and right joints swap; joints that turn about x or z (roll, yaw) change sign; in the
-command, vy and the yaw rate change sign; in angular velocity x and z; in gravity y.
+command, vy and the yaw rate change sign; in angular velocity x and z; in gravity y. A gait
+clock's phase moves half a period (the other foot's stance), so its sin and cos change sign.
 """
 
 from __future__ import annotations
@@ -70,12 +71,14 @@ COMMAND = fixed([1.0, -1.0, -1.0, 1.0])  # vx, vy, yaw rate, height
 ANG_VEL = fixed([-1.0, 1.0, -1.0])
 GRAVITY = fixed([1.0, -1.0, 1.0])
 LIN_VEL = fixed([1.0, -1.0, 1.0])
+GAIT = fixed([-1.0, -1.0])  # sin, cos of the phase, half a period on
 
 
 def frame_mirror(p: PolicyProfile) -> Mirror:
-    """One observation frame: [command, ω, g, q, dq, last action]."""
+    """One observation frame: [command, ω, g, q, dq, last action(, gait clock)]."""
     joints, actions = joint_mirror(p.joints), joint_mirror(p.actions)
-    return COMMAND + ANG_VEL + GRAVITY + joints + joints + actions
+    m = COMMAND + ANG_VEL + GRAVITY + joints + joints + actions
+    return m + GAIT if p.gait_period_s > 0 else m
 
 
 def history_mirror(p: PolicyProfile) -> Mirror:

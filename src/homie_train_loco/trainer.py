@@ -23,6 +23,7 @@ from .export import export
 from .logs import MetricsLog, plot_metrics
 from .networks import ActorCritic
 from .ppo import PPO, Mirrors, Storage, log_prob
+from .warm import grown_optimizer, load_grown
 
 
 def pick_device(name: str) -> torch.device:
@@ -129,6 +130,29 @@ class Trainer:
         cfg = overrides or from_dict(json.loads(s["config"]))
         t = cls(cfg, Path(out_dir or cfg.run.out_dir))
         t.load_state_dict(s)
+        return t
+
+    @classmethod
+    def warm_start(cls, path: Path, cfg: TrainConfig, out_dir: Path | None = None) -> Trainer:
+        """A new run from another run's networks (warm.py): the observation may have grown."""
+        s = load_state(path)
+        t = cls(cfg, Path(out_dir or cfg.run.out_dir))
+        history = t.env.policy.history
+        widened = load_grown(t.ac, s["model"], history)
+        if "est_optimizer" in s:  # a state from before the estimator's own Adam keeps fresh optimizers
+            names = {id(p): n for n, p in t.ac.named_parameters()}
+            for opt, key in ((t.ppo.opt, "optimizer"), (t.ppo.est_opt, "est_optimizer")):
+                grown_optimizer(opt, s[key], [names[id(p)] for p in opt.param_groups[0]["params"]], history,
+                                t.ac.frame_size)
+            for group in t.ppo.est_opt.param_groups:
+                group["lr"] = cfg.estimator.lr
+            t.ppo.lr = float(s["lr"])
+            for group in t.ppo.opt.param_groups:
+                group["lr"] = t.ppo.lr
+        t.iteration, t.env_steps = int(s["iteration"]), int(s["env_steps"])
+        t.env.curriculum.ratio = float(np.asarray(s["env"]["cur_ratio"]).reshape(-1)[0])
+        if widened:
+            print(f"homie-train-loco: new inputs start at zero weight in {', '.join(widened)}")
         return t
 
     def load_state_dict(self, s: dict) -> None:

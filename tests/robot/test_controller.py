@@ -1,5 +1,7 @@
 """The control tick on the MuJoCo G1: engage gate, velocity limit, home, damping."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -218,3 +220,44 @@ def test_a_packet_arriving_within_a_period_reaches_the_pd_before_the_next_tick(r
     # the remaining physics steps of the period each moved the elbow target toward it, 3 rad/s at most
     assert 0 < moved <= MAX_VEL * rig.ctl.dt_sub * rig.ctl.substeps + 1e-9
     assert rig.intake.latest.t_applied_ns > 0
+
+
+@pytest.mark.parametrize("catch_up_s, reached", [(0.006, 2), (0.0, 1)])
+def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch_up_s, reached):
+    """Two packets land between the same two physics steps, the first asking the left elbow up,
+    the second down. Caught up (as the service does by default), the next step moves the
+    target up and the one after down: each packet had its step at the PD. Without (0), the
+    first is overtaken and the target only goes down."""
+    rig = Rig(g1)
+    rig.ctl.catch_up_ns = int(catch_up_s * 1e9)
+    rig.tick(25)
+    start = rig.arms().copy()
+    rig.tick(60, arms=start)
+    assert rig.ctl.supervisor.mode == "teleop"
+    up, down = start.copy(), start.copy()
+    up[3] += 0.3
+    down[3] -= 0.3
+    step, b = rig.backend.step, rig.backend
+    elbow = list(rig.ctl._upper).index(rig.g1.arm_idx[3])
+    targets = []  # the elbow's PD target set before each physics step of the period
+
+    def step_and_send(dt, between=None):
+        calls = [0]
+
+        def hook():
+            calls[0] += 1
+            if calls[0] == 3:  # both packets land after the period's third physics step
+                for arms in (up, down):
+                    rig.send(arms)
+                    rig.intake.latest.mono_ns = time.monotonic_ns()  # the age the catch-up judges is real
+            new = between()
+            targets.append(float(new[1][elbow]))
+            return new
+        step(dt, hook)
+    b.step = step_and_send
+    applied = rig.ctl.applied_packets
+    rig.ctl.tick(rig.now + DT)
+    b.step = step
+    assert rig.ctl.applied_packets == applied + reached
+    moves = tuple(np.sign(np.diff(targets[1:4])))  # the steps after the packets landed
+    assert moves == ((1.0, -1.0) if reached == 2 else (-1.0, -1.0)), targets

@@ -178,3 +178,21 @@ def test_a_receive_loop_that_fails_is_restarted_and_counted(g1, caplog):
     c = intake.counters
     assert c.rx_restarts == 2 and c.accepted == 2 and c.rejected["length"] == 1
     assert "the command receive loop failed (restart 2)" in caplog.text
+
+
+def test_next_after_takes_packets_in_turn_while_young_and_skips_a_stale_burst(g1):
+    intake, lease = holder_intake(g1)
+    for seq in (1, 2, 3, 4):
+        assert intake.offer(pkt(lease, seq)) is None
+    a, b, c, d = intake.recent
+    for i, cmd in enumerate((a, b, c, d)):
+        cmd.mono_ns = 1_000_000 * i  # accepted 1 ms apart
+    anyone = lambda cmd: True
+    now = 3_000_000  # d just now, a 3 ms old
+    assert intake.next_after(None, now, 5_000_000, anyone) is a  # all young: the oldest first
+    assert intake.next_after(a, now, 5_000_000, anyone) is b
+    assert intake.next_after(d, now, 5_000_000, anyone) is None  # the newest applied: nothing to do
+    assert intake.next_after(a, now, 1_500_000, anyone) is c  # b is 2 ms old: overtaken
+    assert intake.next_after(a, now, 0, anyone) is d  # 0: only ever the newest
+    assert intake.next_after(a, now, 5_000_000, lambda cmd: cmd.packet.seq != 2) is c  # not usable: skipped
+    assert intake.next_after(a, now, 5_000_000, lambda cmd: False) is None

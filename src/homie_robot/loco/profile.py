@@ -1,7 +1,9 @@
 """A policy profile: what a locomotion checkpoint sees and drives, as data.
 
 Lives beside the checkpoint (`walk.onnx` -> `walk.toml`) or is named with
-`--policy-profile`; another observation layout is a new profile, not new code.
+`--policy-profile`; another observation layout is a new profile, not new code. A shipped
+profile may `extends` another and set only top-level keys (`homie_g1_gait`: a gait clock on
+top of `homie_g1_squat`); an exported one is written out whole (`resolved_text`).
 """
 
 from __future__ import annotations
@@ -41,10 +43,13 @@ class PolicyProfile:
     kd: np.ndarray
     squat_reference: SquatReference | None = None  # leg-target offsets that follow the height command
     network: str = "him"  # the architecture a weights-only (.npz) checkpoint is run with (loco/networks.py)
+    # A gait clock (observation.py): each frame ends with sin and cos of a phase that runs
+    # through one stride every this many seconds; 0: none (HOMIE's layout).
+    gait_period_s: float = 0.0
 
     @property
     def frame_size(self) -> int:
-        return FRAME_FIXED + 2 * len(self.joints) + len(self.actions)
+        return FRAME_FIXED + 2 * len(self.joints) + len(self.actions) + (2 if self.gait_period_s > 0 else 0)
 
     @property
     def obs_size(self) -> int:
@@ -54,8 +59,37 @@ class PolicyProfile:
         return np.array([self.default_pose.get(n, 0.0) for n in names])
 
 
-def _parse(text: str, where: str) -> PolicyProfile:
+def _shipped_text(name: str) -> str:
+    try:
+        return resources.files("homie_robot.loco").joinpath(f"profiles/{name}.toml").read_text()
+    except FileNotFoundError:
+        raise ValueError(f"no policy profile named {name!r}") from None
+
+
+def resolved_text(text: str, where: str) -> str:
+    """A profile's text with its `extends` written out: the base's text, this file's keys
+    put right after the base's name line (which they may replace). Only top-level keys may
+    extend, so the result is one flat, valid TOML that needs no other file."""
     raw = tomllib.loads(text)
+    base = raw.pop("extends", None)
+    if base is None:
+        return text
+    if any(isinstance(v, dict) for v in raw.values()):
+        raise ValueError(f"policy profile {where}: a profile that extends another sets top-level keys only")
+    lines = resolved_text(_shipped_text(str(base)), str(base)).splitlines()
+    own = [ln for ln in text.splitlines() if ln.strip() and not ln.startswith("extends")]
+    first_table = next((i for i, ln in enumerate(lines) if ln.startswith("[")), len(lines))
+
+    def replaced(i: int, ln: str) -> bool:  # a top-level key of the base that this file sets again
+        return i < first_table and "=" in ln and not ln.startswith(("#", " ")) and ln.split("=")[0].strip() in raw
+
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("name"))
+    kept = [ln for i, ln in enumerate(lines) if i != at and not replaced(i, ln)]
+    return "\n".join([*kept[:at], *own, *kept[at:]]) + "\n"
+
+
+def _parse(text: str, where: str) -> PolicyProfile:
+    raw = tomllib.loads(resolved_text(text, where))
     try:
         sc = raw["scales"]
         p = PolicyProfile(
@@ -78,6 +112,7 @@ def _parse(text: str, where: str) -> PolicyProfile:
             kp=np.array(raw["gains"]["kp"], dtype=np.float64),
             kd=np.array(raw["gains"]["kd"], dtype=np.float64),
             network=str(raw.get("network", "him")),
+            gait_period_s=float(raw.get("gait_period_s", 0.0)),
         )
     except KeyError as exc:
         raise ValueError(f"policy profile {where}: missing {exc.args[0]!r}") from None
@@ -102,11 +137,7 @@ def load_policy_profile(name_or_path: str | Path) -> PolicyProfile:
             raise ValueError(f"policy profile {path}: {exc}") from None
         except tomllib.TOMLDecodeError as exc:
             raise ValueError(f"policy profile {path}: not TOML ({exc})") from None
-    try:
-        text = resources.files("homie_robot.loco").joinpath(f"profiles/{name_or_path}.toml").read_text()
-    except FileNotFoundError:
-        raise ValueError(f"no policy profile named {name_or_path!r}") from None
-    return _parse(text, str(name_or_path))
+    return _parse(_shipped_text(str(name_or_path)), str(name_or_path))
 
 
 def profile_for_checkpoint(checkpoint: Path, explicit: str | None) -> PolicyProfile:

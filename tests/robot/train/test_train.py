@@ -119,6 +119,26 @@ def test_cli_trains_exports_and_the_runner_walks_with_it(tiny_run, g1):
     assert r.living_time_s > 0 and np.isfinite(r.height_error)
 
 
+def test_a_warm_start_adds_the_gait_clock_and_the_runner_walks_with_it(tiny_run, g1, tmp_path, capsys):
+    from homie_train_loco.trainer import load_state
+    start = int(load_state(tiny_run / "state.pt")["iteration"])
+    cfg = tmp_path / "gait.toml"
+    cfg.write_text(f'extends = "{TINY}"\n[sim]\npolicy_profile = "homie_g1_gait"\n[rewards.scales]\ngait_contact = 0.5\n')
+    out = tmp_path / "gait"
+    assert cli.main(["--config", str(cfg), "--init", str(tiny_run / "state.pt"), "--out", str(out),
+                     "--iterations", str(start + 1), "--no-progress"]) == 0
+    assert "new inputs start at zero weight in estimator.net.0.weight" in capsys.readouterr().out
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["iteration"]) for r in rows] == [start + 1] and "gait_contact" in rows[0]
+    assert "extends" not in (out / "policy_last.toml").read_text()  # written out whole
+    runner = LocoRunner.from_checkpoint(out / "policy_last.npz", g1)
+    assert runner.profile.gait_period_s == 0.8 and runner.profile.obs_size == 6 * 78
+    r = run_episode(runner, MujocoBackend(g1, harness=False), lambda t: np.array([0, 0, 0, 0.74]), None, 0.2)
+    assert r.living_time_s > 0 and np.isfinite(r.height_error)
+    assert cli.main(["--resume", str(out / "state.pt"), "--init", str(out / "state.pt")]) == 2  # one or the other
+
+
 def test_publish_copies_policy_eval_and_a_split_resume_state(tiny_run, tmp_path):
     dest = tmp_path / "ckpt"
     assert publish.main(["--run", str(tiny_run), "--dest", str(dest), "--episodes", "2"]) == 0
