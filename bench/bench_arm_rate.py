@@ -1,5 +1,7 @@
-"""Device -> PD target with arm targets applied once per tick (the old path) and before
-every physics step (the default), same machine, same run.
+"""Device -> PD target with arm targets applied once per tick (the first path), before every
+physics step taking only the newest packet (the default), and before every physics step
+taking each packet in turn while it is younger than 6 ms (`--arm-catch-up-ms 6`), same
+machine, same run.
 
     python bench/bench_arm_rate.py [--seconds 20] [--rate 500] [--json bench/results/arm_rate.json]
 
@@ -32,10 +34,16 @@ from tests.conftest import free_port  # noqa: E402
 from tests.e2e.procs import StateRecorder, console_script  # noqa: E402
 
 
+PATHS = {  # name -> the robot's flags
+    "tick": ["--no-arms-at-physics-rate"],
+    "physics, newest": ["--arms-at-physics-rate"],
+    "physics, in turn": ["--arms-at-physics-rate", "--arm-catch-up-ms", "6"],
+}
+
+
 def one(path: str, seconds: float, rate: float) -> dict:
     port = free_port()
-    flag = "--arms-at-physics-rate" if path == "physics" else "--no-arms-at-physics-rate"
-    robot = subprocess.Popen([console_script("homie-robot"), "--sim", flag, "--listen", f"tcp/127.0.0.1:{port}"],
+    robot = subprocess.Popen([console_script("homie-robot"), "--sim", *PATHS[path], "--listen", f"tcp/127.0.0.1:{port}"],
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     rec = StateRecorder(port)
     out = Path(tempfile.mkdtemp()) / "cockpit.json"
@@ -79,11 +87,11 @@ def main() -> int:
     ap.add_argument("--json", type=Path)
     a = ap.parse_args()
     results = {}
-    for path in ("tick", "physics"):
+    for path in PATHS:
         r = one(path, a.seconds, a.rate)
         results[path] = r
         sp, st = r["sent_to_pd_ms"], r["echo_stages_ms"]
-        print(f"{path:8s}: {r['applied']} of {r['accepted']} accepted packets reached the PD "
+        print(f"{path:16s}: {r['applied']} of {r['accepted']} accepted packets reached the PD "
               f"({100 * r['applied_share']:.1f} %); sent -> PD target p50 {sp['p50']:.2f} ms, p99 {sp['p99']:.2f} ms, "
               f"max {sp['max']:.2f}; device -> sent p99 {r['device_to_sent_p99_ms']:.2f} ms, so device -> PD p99 <= "
               f"{r['device_to_pd_p99_bound_ms']:.2f} ms (echo-sampled: p50 {st['sample_to_applied']['p50']:.2f}, "

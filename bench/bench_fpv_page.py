@@ -44,7 +44,7 @@ def main() -> int:
     runs = {name: one(a, meshes) for name, meshes in (("simplified", "simplified"), ("full", "full"))[:a.runs]}
     for name, r in runs.items():
         print(f"{name:10s} meshes, {a.size} at {a.fps:g} fps asked: {r['shown_fps']:.1f} fps shown in Chromium "
-              f"({r['pushed_fps']:.1f} pushed to it), "
+              f"({r['pushed_fps']:.1f} pushed to it, {r['published_fps']:.1f} published by the camera), "
               f"capture -> shown p50 {r['glass_to_shown_ms']['p50']} ms, p95 {r['glass_to_shown_ms']['p95']} ms; "
               f"robot at {r['robot_rtf_median']}x real time")
     print(f"on {describe(machine_info())}")
@@ -100,7 +100,9 @@ def one(a, meshes: str) -> dict:
     shown = s1["video"]["shown"]
     fps = (shown["total"] - s0["video"]["shown"]["total"]) / (t1 - t0)
     pushed = (shown["pushed"] - s0["video"]["shown"]["pushed"]) / (t1 - t0)
-    return {"shown_fps": round(fps, 1), "pushed_fps": round(pushed, 1), "received_fps": s1["video"].get("fps"),
+    published = (s1["video"]["seq"] - s0["video"]["seq"]) / (t1 - t0)  # the camera's sequence numbers
+    return {"shown_fps": round(fps, 1), "pushed_fps": round(pushed, 1), "published_fps": round(published, 1),
+            "received_fps": s1["video"].get("fps"),
             "glass_to_shown_ms": shown.get("glass_to_shown_ms"),
             "glass_to_decoded_ms": s1["video"].get("glass_to_decoded_ms"),
             "robot_rtf_median": sorted(rtf)[len(rtf) // 2] if rtf else None}

@@ -311,14 +311,17 @@ def fpv_page(d: dict) -> list[str]:
 
 def arm_rate(d: dict) -> list[str]:
     rows = []
-    for name, label in (("tick", "once per 50 Hz tick (before)"), ("physics", "before every physics step (now)")):
+    for name, label in (("tick", "once per 50 Hz tick (first)"), ("physics, newest", "before every physics step, "
+                        "the newest packet (now)"), ("physics, in turn", "before every physics step, each packet in "
+                        "turn (`--arm-catch-up-ms 6`)")):
         r = d["results"][name]
         sp = r["sent_to_pd_ms"]
-        rows.append([label, f"{r['applied']} of {r['accepted']} ({pct(r['applied_share'], 1)})", num(sp["p50"], 2),
+        rows.append([label, f"{r['applied']} of {r['accepted']} ({pct(r['applied_share'], 2)})", num(sp["p50"], 2),
                      num(sp["p99"], 2), num(sp["max"], 2), num(r["device_to_sent_p99_ms"], 2),
                      num(r["device_to_pd_p99_bound_ms"], 2)])
     return [f"A cockpit at {num(d['rate_hz'], 0)} Hz (wave script) into `homie-robot --sim` on the shipped π_loco, "
-            "arm targets applied once per tick and before every physics step, one after the other in one run; the "
+            "arm targets applied once per tick, before every physics step from the newest packet, and before every "
+            "physics step from each packet in turn (`--arm-catch-up-ms`), one after the other in one run; the "
             "robot's own sent -> PD figure of every applied packet ([architecture.md](architecture.md)).", "",
             *table(["arm targets applied", "packets that reached the PD", "sent -> PD p50 (ms)", "p99 (ms)",
                     "max (ms)", "device -> sent p99 (ms)", "device -> PD p99, at most (ms)"], rows)]
@@ -418,9 +421,13 @@ NOTES = {
     "the phases is the interpreter, the imports and the first tick.",
     "fpv_page.json": "Measured 2026-12-21 with the training run paused. The capture loop runs at the asked rate, so "
     "30 is the ceiling; asked for 32 the page showed 30.8 fps (p95 72.8 ms).",
-    "arm_rate.json": "Measured 2026-12-21 with the training run paused. Once per tick, 9 packets in 10 never reached "
-    "the PD (a newer one came before the next tick), and the figures of the tenth are those of the freshest packet "
-    "at each tick. Run to run the physics-rate p99 moved between 1.95 and 2.59 ms.",
+    "arm_rate.json": "Measured 2026-12-24 (session 17) with the training run paused. Once per tick, 9 packets in 10 "
+    "never reached the PD (a newer one came before the next tick). From the newest packet before every physics "
+    "step, the losses are a packet now and then that two landed within one 2 ms step, and a stall of the control "
+    "thread (a wait that overslept by 12 ms as the cockpit began to drive, from the scheduler); taken in turn, "
+    "those come too, but a queue that forms at 500 Hz into 500 Hz drains only when the cockpit's timing leaves a "
+    "gap, so the tail grows. Eight runs of the same kind this session: newest 99.7-99.97 % at p99 1.95-2.77 ms, "
+    "in turn (2.5-6 ms) 99.8-100 % at p99 2.0-5.7 ms: the spread run to run is as large as the difference.",
     "fleet_scale.json": "Measured 2026-12-21 (session 15) with the training run paused. Each robot and its "
     "cockpit cost about 0.2 of a core together (robot service 0.1, cockpit at 250 Hz 0.1), the router about 0.02 "
     "per robot: at 8 robots the two cores are full, and the queueing is what the latency shows; the router itself "

@@ -22,9 +22,12 @@ class RobotServiceConfig:
     arms_at_physics_rate: bool = field(default=True, metadata=opt(
         "sim: arm, hand and waist targets reach the PD before every physics step (500 Hz); off: once per control "
         "tick (50 Hz), the old path, for comparison"))
-    arm_catch_up_ms: float = field(default=6.0, metadata=opt(
-        "sim: a packet that came while the physics was a step behind still reaches the PD, in turn, if it is younger "
-        "than this; older ones are overtaken by the newest (0: only the newest packet is ever applied)", unit="ms"))
+    # Off by default: at a 500 Hz cockpit into 500 Hz physics a queue, once formed, rarely drains, and
+    # sent -> PD p99 rose from about 2 ms to 3.6-5.7 ms for 0.1 % more packets (docs/benchmarks.md).
+    arm_catch_up_ms: float = field(default=0.0, metadata=opt(
+        "with arm targets at the physics rate: a packet that came while the PD loop was a step behind still reaches "
+        "the PD, in turn, if it is younger than this; older ones are overtaken by the newest (0: only the newest "
+        "packet is ever applied)", unit="ms"))
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1

@@ -79,7 +79,6 @@ class Controller:
         self._substep = 0
 
     def tick(self, now_ns: int) -> tuple[AcceptedCommand | None, dict]:
-        tick_start = time.monotonic()
         pr, sup, r = self.profile, self.supervisor, self.reading
         latest, counters = self.intake.snapshot()
         holder_cmd = latest if latest is not None and self.lease.allows(latest.packet.source_id, latest.packet.lease_epoch) else None
@@ -127,9 +126,10 @@ class Controller:
         if head is not None and head is not self._applied and sup.driving:
             self._mark_applied(head)
         if self.substeps > 1:
-            # Slots from the tick's start: the work above (π_loco, the supervisor) eats into the
-            # first one, not into every one.
-            self._tick_mono, self._substep = tick_start, 0
+            # Slots from the period's first physics step, which goes now: counted from the tick's
+            # start instead, the work above (π_loco, about 0.9 ms here) came on top of the gap
+            # after the period's last step, and a packet that landed there waited up to 2.9 ms.
+            self._tick_mono, self._substep = time.monotonic(), 0
             self.backend.step(self.dt, self._between)
         else:
             self.backend.step(self.dt)

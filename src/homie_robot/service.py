@@ -32,6 +32,7 @@ from homie_robot.controller import Controller
 from homie_robot.intake import AcceptedCommand, CommandIntake
 from homie_robot.lease import LeaseArbiter
 from homie_robot.loco.runner import LocoRunner
+from homie_robot.outbox import Outbox
 from homie_robot.rtf import RealTimeFactor
 from homie_common.clock import clock_id
 
@@ -135,6 +136,7 @@ class RobotService:
         self._lease_pub = s.declare_publisher(k.lease_events)
         # A simulator also publishes its full state, so the video service can render the scene.
         self._sim_pub = qos.STATE.publisher(s, k.sim_state) if hasattr(self.backend, "qpos") else None
+        self._outbox = Outbox()  # the control loop hands its messages over; a put never holds it up
         self._cmd_sub = s.declare_subscriber(k.cmd, zenoh.handlers.FifoChannel(1024))
         self._rx = threading.Thread(target=self._receive_loop, name="cmd-rx", daemon=True)
         self._rx.start()
@@ -250,8 +252,11 @@ class RobotService:
         self._realtime.refresh()
         loop = RateLoop(self.cfg.control_hz * self.cfg.speed, stop=self.shutdown.event)
         self._loop = loop
-        while loop.wait():
-            self.tick()
+        try:
+            while loop.wait():
+                self.tick()
+        finally:
+            self._outbox.close()
 
     def tick(self) -> None:
         with self._reset_lock:
@@ -263,13 +268,13 @@ class RobotService:
         if sup.changed:  # every change of mode in the log too: it is all there is when nobody can see the state
             log.info("mode %s: %s", sup.mode, sup.reason)
         while self._lease_events:
-            self._lease_pub.put(msgpack.packb(self._lease_events.popleft()))
+            self._outbox.put(self._lease_pub, msgpack.packb(self._lease_events.popleft()))
         self._publish(self.controller.reading, latest, counters)
         if self._sim_pub is not None:
             world = getattr(self.backend, "sim_world", None)  # a shared world says which, so renderers rebuild it
             task = getattr(self.backend, "task_status", lambda: None)()
-            self._sim_pub.put(pack_sim_state(time.time_ns(), self.controller.reading.sim_time, self.backend.qpos(), world,
-                                             task))
+            self._outbox.put(self._sim_pub, pack_sim_state(time.time_ns(), self.controller.reading.sim_time,
+                                                           self.backend.qpos(), world, task))
         self._ticks += 1
 
     def _publish(self, r: BackendReading, latest: AcceptedCommand | None, counters: dict) -> None:
@@ -327,4 +332,4 @@ class RobotService:
             loop=loop,
             clock_id=self._clock_id,
         )
-        self._state_pub.put(state.to_bytes())
+        self._outbox.put(self._state_pub, state.to_bytes())

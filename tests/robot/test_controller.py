@@ -225,8 +225,8 @@ def test_a_packet_arriving_within_a_period_reaches_the_pd_before_the_next_tick(r
 @pytest.mark.parametrize("catch_up_s, reached", [(0.006, 2), (0.0, 1)])
 def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch_up_s, reached):
     """Two packets land between the same two physics steps, the first asking the left elbow up,
-    the second down. Caught up (as the service does by default), the next step moves the
-    target up and the one after down: each packet had its step at the PD. Without (0), the
+    the second down. Caught up (`--arm-catch-up-ms 6`), the next step moves the target up and
+    the one after down: each packet had its step at the PD. Without (0, the default), the
     first is overtaken and the target only goes down."""
     rig = Rig(g1)
     rig.ctl.catch_up_ns = int(catch_up_s * 1e9)
