@@ -300,12 +300,12 @@ def startup(d: dict) -> list[str]:
 
 
 def fpv_page(d: dict) -> list[str]:
-    rows = [[name, num(r["shown_fps"]), num(r["received_fps"]), num(r["glass_to_shown_ms"]["p50"]),
+    rows = [[name, num(r["shown_fps"]), num(r.get("published_fps")), num(r["glass_to_shown_ms"]["p50"]),
              num(r["glass_to_shown_ms"]["p95"]), num(r["robot_rtf_median"], 2)] for name, r in d["runs"].items()]
     return [f"The sim FPV at {d['size']}, {num(d['fps_asked'], 0)} fps asked, JPEG quality {d['quality']}, shown by "
             "headless Chromium on the operator page while `homie-robot --sim` runs; the camera with its simplified "
             "meshes (the default) and with the full ones, one after the other ([video.md](video.md)).", "",
-            *table(["camera meshes", "shown (fps)", "received (fps)", "capture -> shown p50 (ms)", "p95 (ms)",
+            *table(["camera meshes", "shown (fps)", "published by the camera (fps)", "capture -> shown p50 (ms)", "p95 (ms)",
                     "robot x real time"], rows)]
 
 
@@ -419,8 +419,11 @@ NOTES = {
     "startup.json": "Measured 2026-12-21 with the training run paused and the machine's file cache warm. On a "
     "cold or busy machine the compile took 5-12 s (and the cockpit used to give up after 10 s); what is left beside "
     "the phases is the interpreter, the imports and the first tick.",
-    "fpv_page.json": "Measured 2026-12-21 with the training run paused. The capture loop runs at the asked rate, so "
-    "30 is the ceiling; asked for 32 the page showed 30.8 fps (p95 72.8 ms).",
+    "fpv_page.json": "Measured 2026-12-24 (session 17) with the training runs paused. Session 15's host showed 29.6 "
+    "fps (simplified meshes) at p95 61 ms; on this one the two cores are full (the camera 0.58 of a core, of which "
+    "its renderer draws a frame in 20 ms of CPU, Chromium 0.7, the robot 0.3, the cockpit 0.3), the robot runs at "
+    "0.94x real time and the camera publishes 26-29 fps. Before the page decoded one frame at a time it showed 20.2 "
+    "of 24.4 pushed fps: setting the image anew aborted the load before.",
     "arm_rate.json": "Measured 2026-12-24 (session 17) with the training run paused. Once per tick, 9 packets in 10 "
     "never reached the PD (a newer one came before the next tick). From the newest packet before every physics "
     "step, the losses are a packet now and then that two landed within one 2 ms step, and a stall of the control "

@@ -181,14 +181,26 @@ function showOutside(blob) {
   outsideAt = performance.now();
 }
 
+// One frame decodes at a time: a frame that comes while the one before is still loading
+// waits for it (a newer one replaces it there), because setting the image's source anew
+// would abort that load, and the frame before would never reach the screen.
+let loading = false, waiting = null;
+
 function showFrame(blob, seq) {
+  lastFrameAt = performance.now();
+  if (loading) { waiting = { blob, seq }; return; }
+  loading = true;
   const url = URL.createObjectURL(blob);
   const img = $("video");
-  img.onload = () => { if (frameUrl) URL.revokeObjectURL(frameUrl); frameUrl = url; reportShown(seq); };
+  const next = () => {
+    loading = false;
+    if (waiting) { const w = waiting; waiting = null; showFrame(w.blob, w.seq); }
+  };
+  img.onload = () => { if (frameUrl) URL.revokeObjectURL(frameUrl); frameUrl = url; reportShown(seq); next(); };
+  img.onerror = () => { URL.revokeObjectURL(url); next(); };
   img.src = url;
   img.hidden = false;
   $("novideo").hidden = true;
-  lastFrameAt = performance.now();
 }
 
 function connect() {
