@@ -419,11 +419,13 @@ NOTES = {
     "startup.json": "Measured 2026-12-21 with the training run paused and the machine's file cache warm. On a "
     "cold or busy machine the compile took 5-12 s (and the cockpit used to give up after 10 s); what is left beside "
     "the phases is the interpreter, the imports and the first tick.",
-    "fpv_page.json": "Measured 2026-12-24 (session 17) with the training runs paused. Session 15's host showed 29.6 "
-    "fps (simplified meshes) at p95 61 ms; on this one the two cores are full (the camera 0.58 of a core, of which "
-    "its renderer draws a frame in 20 ms of CPU, Chromium 0.7, the robot 0.3, the cockpit 0.3), the robot runs at "
-    "0.94x real time and the camera publishes 26-29 fps. Before the page decoded one frame at a time it showed 20.2 "
-    "of 24.4 pushed fps: setting the image anew aborted the load before.",
+    "fpv_page.json": "Measured 2026-12-24 (session 17) with the training runs paused. On this host the two cores "
+    "are full (the camera about 0.6 of a core, Chromium 0.7, the robot 0.3, the cockpit 0.3) and the robot runs at "
+    "0.94-0.97x real time. Three changes, measured in turn the same hour: the page decoded every frame it was sent "
+    "but set the image anew while one still loaded, which aborted it: 20.2 of 24.4 fps shown, p95 162 ms; one "
+    "frame at a time: 27.5 of 27.9; the pelvis, palms and torso welded so they simplify too (57 000 triangles for "
+    "77 000): 28.3, p95 108 ms; the cockpit no longer decoding the frames it only relays: 29.4 and 29.3 in two "
+    "runs, p95 90 and 104 ms. Session 15's host, less loaded, showed 29.6 fps at p95 61 ms.",
     "arm_rate.json": "Measured 2026-12-24 (session 17) with the training run paused. Once per tick, 9 packets in 10 "
     "never reached the PD (a newer one came before the next tick). From the newest packet before every physics "
     "step, the losses are a packet now and then that two landed within one 2 ms step, and a stall of the control "

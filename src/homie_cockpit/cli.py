@@ -213,8 +213,10 @@ def _start_web(args, web_cfg: WebConfig, cockpit, session):
     def cameras(robot: str):
         if VideoReceiver is None:
             return None, None
-        # The outside view goes to the page as received: nothing here needs its pixels.
-        return (VideoReceiver(session, robot, args.camera),
+        # Both go to the page as received: nothing here needs their pixels (the browser decodes
+        # them; the header still says whether a frame is a JPEG of its size). Decoding the FPV
+        # here too cost this process about 3 ms of CPU a frame, on a machine the camera fills.
+        return (VideoReceiver(session, robot, args.camera, decode=False),
                 VideoReceiver(session, robot, web_cfg.outside_camera, decode=False))
 
     video, outside = cameras(cockpit.cfg.robot)

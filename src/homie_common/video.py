@@ -46,6 +46,34 @@ class ReceivedFrame:
         return self.t_decoded_ns - self.t_capture_ns
 
 
+SOF_MARKERS = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}  # frame headers
+
+
+def jpeg_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a JPEG's frame header, without decoding; None if it has none.
+
+    Walks the marker segments from the start of image to the first start-of-frame."""
+    if len(data) < 4 or data[0] != 0xFF or data[1] != 0xD8:
+        return None
+    i = 2
+    while i + 4 <= len(data):
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        length = int.from_bytes(data[i + 2:i + 4], "big")
+        if marker in SOF_MARKERS:
+            if i + 9 > len(data) or length < 7:
+                return None
+            return int.from_bytes(data[i + 7:i + 9], "big"), int.from_bytes(data[i + 5:i + 7], "big")
+        if marker == 0xDA or length < 2:  # scan data before any frame header: not a JPEG we can size
+            return None
+        i += 2 + length
+    return None
+
+
 class VideoReceiver:
     def __init__(
         self, session: zenoh.Session, robot: str, camera: str = "head", *, decode: bool = True,
@@ -107,11 +135,14 @@ class VideoReceiver:
         image = None
         if self.decode:
             image = cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR) if jpeg else None
-            if image is None:
-                return self._count_corrupt(f"seq {meta.seq}: payload is not a JPEG ({len(jpeg)} bytes)")
-            if image.shape[:2] != (meta.height, meta.width):
-                got = f"{image.shape[1]}x{image.shape[0]}"
-                return self._count_corrupt(f"seq {meta.seq}: JPEG is {got}, attachment says {meta.width}x{meta.height}")
+            size = None if image is None else (image.shape[1], image.shape[0])
+        else:  # the pixels go on as they came (a web page decodes them): the header says the size
+            size = jpeg_size(jpeg)
+        if size is None:
+            return self._count_corrupt(f"seq {meta.seq}: payload is not a JPEG ({len(jpeg)} bytes)")
+        if size != (meta.width, meta.height):
+            got = f"{size[0]}x{size[1]}"
+            return self._count_corrupt(f"seq {meta.seq}: JPEG is {got}, attachment says {meta.width}x{meta.height}")
         t_dec = time.time_ns()
         frame = ReceivedFrame(
             jpeg, image, meta.seq, meta.t_capture_ns, t_rx, t_dec, meta.width, meta.height, meta.camera, meta,

@@ -5,7 +5,12 @@ finger link 30 000). On a CPU renderer (Mesa's llvmpipe, all a machine without a
 drawing them took 40-60 ms a frame whatever the image size, so the sim FPV ran at about
 13 fps. A camera needs a few thousand triangles a part: each mesh is simplified here
 (quadric edge collapse, `fast_simplification`) to at most `max_faces`, for the rendered
-model only; physics, contacts and inertia keep the full meshes.
+model only; physics, contacts and inertia keep the full meshes. On a few meshes the edge
+collapse stops short (the pelvis at 8 906 of its 36 102 triangles, each palm near 6 000):
+they are open along seams where vertices lie apart by less than a millimetre, and an edge
+on a boundary does not collapse. Those are first welded (vertices within `WELD_M` merged)
+and simplified again, which takes them to the target: 77 000 triangles in all became
+about 56 000, and a frame costs the CPU renderer that much less.
 """
 
 from __future__ import annotations
@@ -20,9 +25,10 @@ import numpy as np
 from homie_sim.assets import cache_dir
 
 log = logging.getLogger("homie.sim")
-# Per mesh, for the cameras: 77 000 triangles in all, 11.0 ms a 640x480 frame on llvmpipe
-# where the full 629 000 took 53.3 ms (machine idle; bench/bench_fpv_page.py for the page).
+# Per mesh, for the cameras: 57 000 triangles in all, 13.5 ms of CPU a 640x480 frame on llvmpipe
+# where the full 629 000 took 53 ms and the first simplified set (77 000, no welding) 20 ms.
 MAX_FACES = 1200
+WELD_M = 0.002  # welding grid for meshes the edge collapse leaves above 1.5 x max_faces
 MESHES_ENV = "HOMIE_CAMERA_MESHES"  # "full": render the full meshes (a GPU draws them in no time)
 _STL_TRIANGLE = np.dtype([("normal", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
@@ -38,9 +44,35 @@ def read_stl(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return verts.astype(np.float64), index.reshape(-1, 3)
 
 
+def weld(verts: np.ndarray, faces: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices in one `cell`-sized grid box merged into their mean; triangles that lose a
+    corner to that, and copies of a triangle, dropped."""
+    _, inv = np.unique(np.round(verts / cell).astype(np.int64), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    n = int(inv.max()) + 1
+    merged = np.zeros((n, 3))
+    np.add.at(merged, inv, verts)
+    merged /= np.bincount(inv, minlength=n)[:, None]
+    tri = inv[faces]
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+    _, first = np.unique(np.sort(tri, axis=1), axis=0, return_index=True)
+    return merged, tri[np.sort(first)]
+
+
+def _reduce(verts: np.ndarray, faces: np.ndarray, max_faces: int, simplify) -> tuple[np.ndarray, np.ndarray]:
+    out = simplify(verts, faces, target_reduction=1.0 - max_faces / len(faces))
+    if len(out[1]) > 1.5 * max_faces:  # stopped short on open seams: weld them, then again
+        verts, faces = weld(verts, faces, WELD_M)
+        if len(faces) > max_faces:
+            out = simplify(verts, faces, target_reduction=1.0 - max_faces / len(faces))
+        else:
+            out = verts, faces
+    return out
+
+
 def _simplified(files: list[Path], max_faces: int, simplify) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{file name: (vertices, faces)}, from the cache when it holds these files at this size."""
-    h = hashlib.sha256(f"{max_faces}\n".encode())
+    h = hashlib.sha256(f"{max_faces} weld {WELD_M}\n".encode())
     for f in files:
         st = f.stat()
         h.update(f"{f.name} {st.st_size} {st.st_mtime_ns}\n".encode())
@@ -59,7 +91,7 @@ def _simplified(files: list[Path], max_faces: int, simplify) -> dict[str, tuple[
         except ValueError:
             continue
         if len(faces) > max_faces:
-            verts, faces = simplify(verts, faces, target_reduction=1.0 - max_faces / len(faces))
+            verts, faces = _reduce(verts, faces, max_faces, simplify)
         out[f.name] = (np.asarray(verts, np.float64), np.asarray(faces, np.int64))
     if cached is not None:
         try:

@@ -12,7 +12,7 @@ import pytest
 from homie_common.keys import RobotKeys
 from homie_common.session import ZenohOptions, open_session
 from homie_video.publisher import FramePublisher
-from homie_common.video import VideoReceiver
+from homie_common.video import VideoReceiver, jpeg_size
 from homie_common.stamp import decode_pattern_stamp
 from homie_video.sources.pattern import PatternSource
 from homie_common.frames import FrameMeta
@@ -90,6 +90,34 @@ def test_corrupt_frames_are_counted_and_skipped(sessions):
         f = rx.wait_frame(5.0)
         assert f is not None and (f.seq, f.t_capture_ns) == (9, 123) and rx.corrupt == len(bad)
         assert f.image.shape == (48, 64, 3)
+    finally:
+        pub.undeclare()
+        rx.close()
+
+
+def test_jpeg_size_reads_the_frame_header_without_decoding():
+    for h, w in ((48, 64), (480, 640), (1, 3)):
+        assert jpeg_size(jpeg(np.zeros((h, w, 3), np.uint8))) == (w, h)
+    assert jpeg_size(b"") is None and jpeg_size(b"not a jpeg at all") is None
+    assert jpeg_size(jpeg(np.zeros((48, 64, 3), np.uint8))[:20]) is None  # cut before the frame header
+    assert jpeg_size(b"\xff\xd8\xff\xda\x00\x08" + bytes(8)) is None  # scan data before any frame header
+
+
+def test_a_receiver_that_does_not_decode_still_refuses_what_is_not_a_jpeg_of_its_size(sessions):
+    a, b = sessions
+    rx = VideoReceiver(b, "g1a", "head", decode=False)
+    pub = a.declare_publisher(KEY)
+    try:
+        assert wait_until(lambda: pub.matching_status.matching, 5.0)
+        meta = FrameMeta(0, 1, 64, 48, "head").to_bytes()
+        bad = [b"not a jpeg at all", b"", jpeg(np.zeros((40, 64, 3), np.uint8))]
+        for i, payload in enumerate(bad, start=1):
+            pub.put(payload, attachment=meta)
+            assert wait_until(lambda n=i: rx.corrupt == n, 5.0), f"case {i}: corrupt={rx.corrupt}, last={rx.last_error}"
+        good = jpeg(np.zeros((48, 64, 3), np.uint8))
+        pub.put(good, attachment=FrameMeta(9, 123, 64, 48, "head").to_bytes())
+        f = rx.wait_frame(5.0)
+        assert f is not None and f.image is None and f.jpeg == good and rx.corrupt == len(bad)
     finally:
         pub.undeclare()
         rx.close()

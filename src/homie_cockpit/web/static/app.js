@@ -126,9 +126,9 @@ function showStatus(s) {
   $("devices").textContent = `${c.input}, ${c.holding ? "sending" : "not sending"}${devs.length ? "; " + devs.join("; ") : ""}`;
   driveFromPage = c.input.startsWith("web");
   const sh = v.shown && v.shown.n ? `, capture→shown p50 ${fmt(v.shown.glass_to_shown_ms.p50, 1)} / p95 ${fmt(v.shown.glass_to_shown_ms.p95, 1)} ms` : "";
-  const st = v.stages_ms ? ` (→encoded ${fmt(v.stages_ms.capture_to_encoded, 1)}, →received ${fmt(v.stages_ms.encoded_to_received, 1)}, →decoded ${fmt(v.stages_ms.received_to_decoded, 1)})` : "";
+  const st = v.stages_ms ? ` (→encoded ${fmt(v.stages_ms.capture_to_encoded, 1)}, →received ${fmt(v.stages_ms.encoded_to_received, 1)})` : "";
   $("videostat").textContent = v.available ?
-    `${fmt(v.fps, 1)} fps, capture→decoded ${fmt(v.glass_to_decoded_ms, 1)} ms${st}${sh}, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
+    `${fmt(v.fps, 1)} fps, capture→cockpit ${fmt(v.glass_to_decoded_ms, 1)} ms${st}${sh}, ${v.width}x${v.height}, ${v.corrupt} corrupt` :
     (v.reason || "no video");
   showStages(c.command_path);
   if (!v.available) setNoVideo(v.reason || "No video");
