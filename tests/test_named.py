@@ -24,7 +24,7 @@ def test_an_unknown_name_lists_what_ships(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(InputError, match="shipped: handover_a, handover_b, meet, wave"):
         resolve_script("nope")
-    with pytest.raises(OSError, match="shipped: g1, g1_cmd, g1_paper"):
+    with pytest.raises(OSError, match="shipped: g1, g1_cmd, g1_gait, g1_paper"):
         resolve_config("nope")
 
 
