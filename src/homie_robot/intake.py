@@ -157,20 +157,16 @@ class CommandIntake:
         hands = self.profile.hands_from_wire(p.hands)  # in range by construction of the u16 encoding
         return AcceptedCommand(p, t_recv_ns, time.monotonic_ns(), loco, arms, hands, waist, time.time_ns())
 
-    def newest(self) -> AcceptedCommand | None:
-        """The latest accepted packet, without the counters: cheap enough for every physics step."""
-        with self._lock:
-            return self.latest
-
     def next_after(self, applied: AcceptedCommand | None, now_ns: int, max_age_ns: int,
                    usable: Callable[[AcceptedCommand], bool]) -> AcceptedCommand | None:
         """The packet to apply next: the oldest usable one accepted after `applied` that is
         younger than `max_age_ns`, else the newest usable one; None if `applied` is the newest.
 
-        Why not always the newest: the cockpit sends as fast as the physics steps (500 Hz),
-        so two packets often arrive within one step or while a tick runs π_loco, and the
-        older one would never reach the PD. Taken in turn, each packet gets a step; the age
-        limit keeps a burst after a stall from being replayed late (0: the newest only).
+        Why not always the newest: a cockpit may send as fast as the physics steps (500 Hz),
+        so now and then two packets land within one step, and the older one would never
+        reach the PD. Taken in turn, each packet gets a step; the age limit keeps a burst
+        after a stall from being replayed late (0: the newest only, the service's default:
+        docs/benchmarks.md has what each costs). Cheap enough for every physics step.
         `now_ns` is on the clock of the packets' `mono_ns`.
         """
         with self._lock:

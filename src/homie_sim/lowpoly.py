@@ -10,7 +10,7 @@ collapse stops short (the pelvis at 8 906 of its 36 102 triangles, each palm nea
 they are open along seams where vertices lie apart by less than a millimetre, and an edge
 on a boundary does not collapse. Those are first welded (vertices within `WELD_M` merged)
 and simplified again, which takes them to the target: 77 000 triangles in all became
-about 56 000, and a frame costs the CPU renderer that much less.
+about 57 000, and a frame costs the CPU renderer that much less.
 """
 
 from __future__ import annotations

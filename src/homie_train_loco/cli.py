@@ -16,7 +16,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", help=f"training TOML: a file, or a shipped config by name ({shipped})")
     p.add_argument("--resume", type=Path, metavar="STATE", help="state.pt to continue from (exactly)")
     p.add_argument("--init", type=Path, metavar="STATE", help="with --config: a new run from this state's networks "
-                   "only (inputs the config's profile adds start at zero weight; optimizers and envs fresh)")
+                   "(inputs the config's profile adds start at zero weight; the optimizers' moments, learning rate and "
+                   "iteration carry over; the envs start fresh)")
     p.add_argument("--out", type=Path, help="output folder (default: the config's run.out_dir)")
     p.add_argument("--iterations", type=int, help="stop at this iteration count (default: the config's)")
     p.add_argument("--export", type=Path, metavar="NPZ", help="with --resume: only export the policy (weights + profile) and exit")

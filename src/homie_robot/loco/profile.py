@@ -83,8 +83,8 @@ def resolved_text(text: str, where: str) -> str:
     def replaced(i: int, ln: str) -> bool:  # a top-level key of the base that this file sets again
         return i < first_table and "=" in ln and not ln.startswith(("#", " ")) and ln.split("=")[0].strip() in raw
 
-    at = next(i for i, ln in enumerate(lines) if ln.startswith("name"))
-    kept = [ln for i, ln in enumerate(lines) if i != at and not replaced(i, ln)]
+    at = next(i for i, ln in enumerate(lines) if ln.startswith("name"))  # no key comes before it
+    kept = [ln for i, ln in enumerate(lines) if not replaced(i, ln)]
     return "\n".join([*kept[:at], *own, *kept[at:]]) + "\n"
 
 

@@ -38,6 +38,13 @@ def test_the_gait_profile_is_the_squat_one_plus_a_clock(gait, squat):
     assert raw["history"] == 6 and "squat_reference" in raw
 
 
+def test_an_extending_profile_keeps_what_it_does_not_set(tmp_path, squat):
+    p = tmp_path / "x.toml"
+    p.write_text('# mine\nextends = "homie_g1_squat"\ngait_period_s = 0.5\nhistory = 4\n')
+    x = load_policy_profile(p)
+    assert (x.name, x.gait_period_s, x.history, x.action_scale) == ("homie_g1_squat", 0.5, 4, squat.action_scale)
+
+
 def test_an_extending_profile_may_not_set_tables(tmp_path):
     p = tmp_path / "x.toml"
     p.write_text('extends = "homie_g1_squat"\nname = "x"\n[scales]\nang_vel = 1.0\n')
