@@ -1,7 +1,7 @@
 """Start a run from another run's networks after the observation frame grew (a gait clock).
 
 A resume (`--resume`) continues a run exactly and needs the same shapes everywhere. A warm
-start (`--init`) takes only the networks' weights: where a first layer reads frames that now
+start (`--init`) takes the learner and nothing of the envs: where a first layer reads frames that now
 carry more inputs at their end, each old column goes to its input's new place and the new
 inputs start at zero weight, so the policy acts exactly as before until training finds a
 use for them. The optimizers' moments and PPO's adapted learning rate carry over too (the
