@@ -95,7 +95,7 @@ class Controller:
             self._on_enter(mode, now_ns, r)
         head = latest
         if sup.driving and latest is not None:
-            head = self._fresh(now_ns) or latest  # a packet left behind by the last period goes first
+            head = self._fresh(now_ns) or latest  # the next to apply (intake.next_after), else the newest again
             self._follow(head, now_ns)
         elif mode == "home":
             goal = pr.default_pose[self._upper]

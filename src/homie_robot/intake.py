@@ -1,7 +1,8 @@
 """Command intake: every received packet is judged here, and only accepted ones count.
 
 Runs on the receive thread, once per packet. A rejected packet touches nothing but its
-counter; an accepted one replaces `latest`, which the control loop reads once per tick.
+counter; an accepted one replaces `latest` and joins `recent`, from which the control loop
+takes the next packet to apply before each physics step (`next_after`).
 Clamping is judged per packet here so `clamped` counts packets, as docs/protocol.md says.
 
 Only authenticated (v2) packets are accepted unless the robot was started to accept plain
