@@ -429,7 +429,8 @@ NOTES = {
     "arm_rate.json": "Measured 2026-12-24 (session 17) with the training run paused. Once per tick, 9 packets in 10 "
     "never reached the PD (a newer one came before the next tick). From the newest packet before every physics "
     "step, the losses are a packet now and then that two landed within one 2 ms step, and a stall of the control "
-    "thread (a wait that overslept by 12 ms as the cockpit began to drive; not the garbage collector, not a publish; cause not found); taken in turn, "
+    "thread (a wait that overslept by 12 ms as the cockpit began to drive; not the garbage collector, not a "
+    "publish; cause not found); taken in turn, "
     "those come too, but a queue that forms at 500 Hz into 500 Hz drains only when the cockpit's timing leaves a "
     "gap, so the tail grows. Eight runs of the same kind this session: newest 99.7-99.97 % at p99 1.95-2.77 ms, "
     "in turn (2.5-6 ms) 99.8-100 % at p99 2.0-5.7 ms: the spread run to run is as large as the difference.",
