@@ -1,18 +1,19 @@
-"""Device -> PD target with arm targets applied once per tick (the first path), before every
-physics step taking only the newest packet (the default), and before every physics step
-taking each packet in turn while it is younger than 6 ms (`--arm-catch-up-ms 6`), same
-machine, same run.
+"""Device -> PD target three ways, same machine, same run: arm targets applied once per tick
+at the G1 model's own 500 Hz physics (the first path); before every 500 Hz physics step,
+only the newest packet (session 17's default); before every physics step at 1 kHz, each
+packet in turn while it is younger than 20 ms (the default now: `--physics-hz 1000
+--arm-catch-up-ms 20`).
 
     python bench/bench_arm_rate.py [--seconds 20] [--rate 500] [--json bench/results/arm_rate.json]
 
 For each path: `homie-robot --sim` (shipped π_loco), a cockpit playing the wave script at
-`--rate` Hz. The figures: of the packets the robot accepted, how many had their arm values
-reach the PD (`applied`) rather than being overtaken by a newer one first; sent -> PD
-target of every applied packet (the robot's `applied_samples_us`, one host, one clock);
-the cockpit's own device -> sent. The echo-based "device -> PD target" of the page is
-shown too: it sees one packet per state, the newest at the state's moment, which at a
-fixed phase of the period is a biased sample (it read 2.5 ms p50 where every packet's
-own figure was 0.1 ms).
+`--rate` Hz. The figures: how many of the driving cockpit's packets had their arm values
+reach the PD (`applied`) and how many between those never did (`missed`, by sequence
+number: overtaken by a newer one, refused or lost); sent -> PD target of every applied
+packet (the robot's `applied_samples_us`, one host, one clock); the cockpit's own device
+-> sent. The echo-based "device -> PD target" of the page is shown too: it sees one packet
+per state, the newest at the state's moment, which at a fixed phase of the period is a
+biased sample (it read 2.5 ms p50 where every packet's own figure was 0.1 ms).
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ from tests.e2e.procs import StateRecorder, console_script  # noqa: E402
 
 
 PATHS = {  # name -> the robot's flags
-    "tick": ["--no-arms-at-physics-rate"],
-    "physics, newest": ["--arms-at-physics-rate"],
-    "physics, in turn": ["--arms-at-physics-rate", "--arm-catch-up-ms", "6"],
+    "tick, 500 Hz": ["--no-arms-at-physics-rate", "--physics-hz", "500"],
+    "newest, 500 Hz": ["--physics-hz", "500", "--arm-catch-up-ms", "0"],
+    "in turn, 1 kHz": [],  # the defaults
 }
 
 
@@ -67,6 +68,7 @@ def one(path: str, seconds: float, rate: float) -> dict:
         rec.close()
     accepted = last["accepted"] - first["accepted"]
     applied = last.get("applied", 0) - first.get("applied", 0)
+    missed = last.get("missed", 0) - first.get("missed", 0)
     cp = report["command_path"]
     st = cp["stages_ms"]
     ms = applied_us / 1000.0
@@ -74,7 +76,7 @@ def one(path: str, seconds: float, rate: float) -> dict:
                   "max": float(ms.max())}
     device_to_sent_p99 = st["sample_to_mapped"]["p99"] + st["mapped_to_sent"]["p99"]
     return {"rc": cockpit.returncode, "sent": report["sent"], "accepted": accepted, "applied": applied,
-            "applied_share": applied / max(1, accepted), "sent_to_pd_ms": sent_to_pd,
+            "missed": missed, "applied_share": applied / max(1, applied + missed), "sent_to_pd_ms": sent_to_pd,
             "device_to_sent_p99_ms": device_to_sent_p99,
             "device_to_pd_p99_bound_ms": device_to_sent_p99 + sent_to_pd["p99"],
             "echoed": cp["n"], "echo_stages_ms": st}
@@ -91,8 +93,8 @@ def main() -> int:
         r = one(path, a.seconds, a.rate)
         results[path] = r
         sp, st = r["sent_to_pd_ms"], r["echo_stages_ms"]
-        print(f"{path:16s}: {r['applied']} of {r['accepted']} accepted packets reached the PD "
-              f"({100 * r['applied_share']:.1f} %); sent -> PD target p50 {sp['p50']:.2f} ms, p99 {sp['p99']:.2f} ms, "
+        print(f"{path:15s}: {r['applied']} packets reached the PD, {r['missed']} between them did not "
+              f"({100 * r['applied_share']:.2f} % reached); sent -> PD target p50 {sp['p50']:.2f} ms, p99 {sp['p99']:.2f} ms, "
               f"max {sp['max']:.2f}; device -> sent p99 {r['device_to_sent_p99_ms']:.2f} ms, so device -> PD p99 <= "
               f"{r['device_to_pd_p99_bound_ms']:.2f} ms (echo-sampled: p50 {st['sample_to_applied']['p50']:.2f}, "
               f"p99 {st['sample_to_applied']['p99']:.2f})")

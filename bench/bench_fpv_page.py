@@ -6,8 +6,11 @@ and capture -> shown, with `homie-robot --sim` running beside it.
 `homie-robot --sim` (shipped π_loco), `homie-video --source sim` at the given size and
 rate, a cockpit holding the lease with `--web`, and Debian's Chromium (Playwright)
 showing the page. The page reports the moment it painted each frame; the rate is the
-frames it reported over `--seconds` after a warm-up, capture -> shown the percentiles of
-the last 300 (homie_cockpit.web.shown). Twice, in one run: the camera with its simplified
+frames it painted over `--seconds` after a warm-up, divided by the time between the first
+and the last of them by the page's own clock; capture -> shown the percentiles of the last
+300 (homie_cockpit.web.shown). The other counts (pushed to the page, published by the
+camera) are divided by the time between two status requests, so they read a little low
+(29.7-29.9 for the camera's 30.0 measured by a plain subscriber). Twice, in one run: the camera with its simplified
 meshes (the default) and with the full ones (`HOMIE_CAMERA_MESHES=full`, as before).
 """
 
@@ -43,7 +46,7 @@ def main() -> int:
     a = ap.parse_args()
     runs = {name: one(a, meshes) for name, meshes in (("simplified", "simplified"), ("full", "full"))[:a.runs]}
     for name, r in runs.items():
-        print(f"{name:10s} meshes, {a.size} at {a.fps:g} fps asked: {r['shown_fps']:.1f} fps shown in Chromium "
+        print(f"{name:10s} meshes, {a.size} at {a.fps:g} fps asked: {r['shown_fps']:.2f} fps shown in Chromium "
               f"({r['pushed_fps']:.1f} pushed to it, {r['published_fps']:.1f} published by the camera), "
               f"capture -> shown p50 {r['glass_to_shown_ms']['p50']} ms, p95 {r['glass_to_shown_ms']['p95']} ms; "
               f"robot at {r['robot_rtf_median']}x real time")
@@ -69,7 +72,7 @@ def one(a, meshes: str) -> dict:
         while rec.latest() is None:
             time.sleep(0.1)
         procs.append(subprocess.Popen([console_script("homie-video"), "--source", "sim", "--size", a.size, "--fps",
-                                       str(a.fps), "--quality", str(a.quality), *connect],
+                                       str(a.fps), "--quality", str(a.quality), "--json", str(tmp / "video.json"), *connect],
                                       stdout=subprocess.DEVNULL, stderr=open(tmp / "video.log", "w"), start_new_session=True))
         script = tmp / "long.txt"
         script.write_text("0 vx=0\n600\n")
@@ -97,15 +100,21 @@ def one(a, meshes: str) -> dict:
             q.terminate()
             q.wait(timeout=30)
         rec.close()
+    video = json.loads((tmp / "video.json").read_text()) if (tmp / "video.json").exists() else {}
     shown = s1["video"]["shown"]
     fps = (shown["total"] - s0["video"]["shown"]["total"]) / (t1 - t0)
     pushed = (shown["pushed"] - s0["video"]["shown"]["pushed"]) / (t1 - t0)
     published = (s1["video"]["seq"] - s0["video"]["seq"]) / (t1 - t0)  # the camera's sequence numbers
-    return {"shown_fps": round(fps, 1), "pushed_fps": round(pushed, 1), "published_fps": round(published, 1),
+    span_ms = shown["last_shown_ms"] - s0["video"]["shown"]["last_shown_ms"]
+    by_page = (shown["total"] - s0["video"]["shown"]["total"]) * 1000.0 / span_ms
+    return {"shown_fps": round(by_page, 2), "shown_fps_counted": round(fps, 1), "pushed_fps": round(pushed, 1),
+            "published_fps": round(published, 1),
             "received_fps": s1["video"].get("fps"),
             "glass_to_shown_ms": shown.get("glass_to_shown_ms"),
             "glass_to_decoded_ms": s1["video"].get("glass_to_decoded_ms"),
-            "robot_rtf_median": sorted(rtf)[len(rtf) // 2] if rtf else None}
+            "robot_rtf_median": sorted(rtf)[len(rtf) // 2] if rtf else None,
+            "camera": {k: video.get(k) for k in ("captured", "published", "replaced_before_encoding", "capture_overruns",
+                                                 "empty_reads", "read_ms", "encode_ms")}}
 
 
 if __name__ == "__main__":

@@ -33,6 +33,11 @@ class RateLoop:
     def hz(self) -> float:
         return 1e9 / self.period_ns
 
+    @property
+    def next_ns(self) -> int | None:
+        """When the next tick is due (time.monotonic_ns); None before the first."""
+        return self._next_ns
+
     def wait(self) -> bool:
         """Sleep until the next tick; False once the stop event is set."""
         now = time.monotonic_ns()

@@ -120,10 +120,12 @@ def run(argv: list[str]) -> int:
             from homie_robot.backends.shared_world import SharedWorld
 
             task = TASKS.get(args.scene)
-            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness, task=task, seed=args.seed)
+            world = SharedWorld(profile, get_scene(args.scene), robots, harness=cfg.harness, task=task, seed=args.seed,
+                                physics_hz=cfg.physics_hz)
             backends = {r: world.view(r) for r in robots}
         else:
-            backends = {cfg.robot: make_backend(cfg.backend, profile, BackendOptions(harness=cfg.harness, dds=from_args(DdsConfig, args)))}
+            opts = BackendOptions(harness=cfg.harness, physics_hz=cfg.physics_hz, dds=from_args(DdsConfig, args))
+            backends = {cfg.robot: make_backend(cfg.backend, profile, opts)}
         phase("backend")
         shutdown = ShutdownSignal().install()
         session = open_session(zopts)

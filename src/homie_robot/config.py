@@ -20,14 +20,18 @@ class RobotServiceConfig:
                                                                 unit="rad/s"))
     hand_max_vel: float = 10.0  # rad/s, slew limit on hand targets
     arms_at_physics_rate: bool = field(default=True, metadata=opt(
-        "sim: arm, hand and waist targets reach the PD before every physics step (500 Hz); off: once per control "
-        "tick (50 Hz), the old path, for comparison"))
-    # Off by default: at a 500 Hz cockpit into 500 Hz physics a queue, once formed, rarely drains, and
-    # sent -> PD p99 rose from about 2 ms to 3.6-5.7 ms for 0.1 % more packets (docs/benchmarks.md).
-    arm_catch_up_ms: float = field(default=0.0, metadata=opt(
+        "sim: arm, hand and waist targets reach the PD before every physics step; off: once per control tick "
+        "(50 Hz), the old path, for comparison"))
+    # The G1's model steps at 500 Hz, the rate of its low-level command. At 1 kHz the simulated PD
+    # outpaces a 500 Hz cockpit two to one, so packets taken in turn (below) drain at once instead of
+    # queueing; it costs the robot service about 0.04 of a core (docs/benchmarks.md).
+    physics_hz: float = field(default=1000.0, metadata=opt(
+        "sim: physics steps per second, the rate the simulated motors' PD runs at", unit="Hz"))
+    arm_catch_up_ms: float = field(default=20.0, metadata=opt(
         "with arm targets at the physics rate: a packet that came while the PD loop was a step behind still reaches "
-        "the PD, in turn, if it is younger than this; older ones are overtaken by the newest (0: only the newest "
-        "packet is ever applied)", unit="ms"))
+        "the PD, in turn, if it is younger than this and the PD steps at least 1.5 times as often as packets arrive "
+        "(else a queue would never drain); older ones are overtaken by the newest (0: only the newest packet is "
+        "ever applied)", unit="ms"))
     harness: bool = True  # sim only: elastic band holding the pelvis up
     policy: str | None = None  # π_loco checkpoint; None: legs hold the default pose
     policy_profile: str | None = None  # default: <checkpoint>.toml beside it, else homie_g1
@@ -43,3 +47,8 @@ class RobotServiceConfig:
             raise ValueError(f"--speed must be positive, got {self.speed}")
         if not self.control_hz > 0:
             raise ValueError(f"control rate must be positive, got {self.control_hz}")
+        if not self.physics_hz >= self.control_hz:
+            raise ValueError(f"--physics-hz must be at least the control rate ({self.control_hz:g} Hz), "
+                             f"got {self.physics_hz:g}")
+        if not self.arm_catch_up_ms >= 0:
+            raise ValueError(f"--arm-catch-up-ms must be 0 or more, got {self.arm_catch_up_ms:g}")

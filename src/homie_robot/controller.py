@@ -23,6 +23,8 @@ from homie_common.stats import LatencyLog
 from homie_robot.supervisor import SafetyConfig, Supervisor
 from homie_robot.targets import TargetShaper
 
+CATCH_UP_MARGIN = 1.5  # packets are taken in turn only while the PD steps this many times as often as they come
+
 
 class Controller:
     def __init__(
@@ -66,15 +68,23 @@ class Controller:
         self.substeps = backend.substeps(self.dt) if at_physics_rate and hasattr(backend, "substeps") else 1
         self.dt_sub = self.dt / self.substeps
         self.applied_packets = 0  # accepted packets whose targets reached the PD
+        # The driving cockpit's packets between two applied ones (by sequence number) that never
+        # did: overtaken by a newer one, refused or lost on the way. 0 is "every packet".
+        self.missed_packets = 0
         self.applied_log = LatencyLog()  # t_applied - t_send (ns) of each, drained once a second into the state
         self._applied: AcceptedCommand | None = None
-        self.catch_up_ns = int(catch_up_s * 1e9)  # packets this young are applied in turn, not skipped (intake.next_after)
+        # Packets this young are applied in turn, not skipped (intake.next_after), while the PD steps at
+        # least CATCH_UP_MARGIN times as often as they come: at equal rates a queue, once formed, drains
+        # only when the sender leaves a gap, and every packet would then wait (docs/benchmarks.md).
+        self.catch_up_ns = int(catch_up_s * 1e9)
+        self._catching_up = False
         # A simulator steps a period's physics in a burst, then the loop sleeps: the steps
         # happen early, and a packet arriving in the sleep waits for the next tick anyway.
         # Paced, each physics step waits for its own moment of wall time (a control period of
         # `period_wall_s` shared out), so the substeps are spread over the period as a motor's
         # PD cycles are. None: as fast as the CPU allows (tests and tools on simulated time).
         self.pace_s = None if period_wall_s is None else period_wall_s / self.substeps
+        self.pd_hz = self.substeps / (period_wall_s if period_wall_s is not None else self.dt)  # wall-clock rate
         self._tick_mono = 0.0
         self._substep = 0
 
@@ -93,6 +103,7 @@ class Controller:
 
         if sup.changed:
             self._on_enter(mode, now_ns, r)
+        self._catching_up = self.catch_up_ns > 0 and self.pd_hz >= CATCH_UP_MARGIN * self.intake.arrival_hz()
         head = latest
         if sup.driving and latest is not None:
             head = self._fresh(now_ns) or latest  # the next to apply (intake.next_after), else the newest again
@@ -162,6 +173,11 @@ class Controller:
         return (self._upper, upper) if np.isfinite(upper).all() else None
 
     def _mark_applied(self, cmd: AcceptedCommand) -> None:
+        prev, p = self._applied, cmd.packet
+        if prev is not None and (prev.packet.source_id, prev.packet.lease_epoch) == (p.source_id, p.lease_epoch):
+            gap = (p.seq - prev.packet.seq) & 0xFFFFFFFF  # the wire's u32 wraps
+            if 0 < gap < 1 << 31:
+                self.missed_packets += gap - 1
         self._applied = cmd
         self.applied_packets += 1
         self.applied_log.add(cmd.t_applied_ns - cmd.packet.t_send_ns)
@@ -178,7 +194,7 @@ class Controller:
             p = cmd.packet
             return p.lease_epoch == epoch and self.lease.allows(p.source_id, p.lease_epoch)
 
-        return self.intake.next_after(self._applied, now_ns, self.catch_up_ns, usable)
+        return self.intake.next_after(self._applied, now_ns, self.catch_up_ns if self._catching_up else 0, usable)
 
     def lying(self) -> bool:
         """The robot is tilted past the fall detector's limit (on the floor, most likely)."""

@@ -185,6 +185,15 @@ class CommandIntake:
                 return c
         return after[-1]
 
+    def arrival_hz(self) -> float:
+        """Packets accepted per second over the recent ones (0 with fewer than two)."""
+        with self._lock:
+            if len(self.recent) < 2:
+                return 0.0
+            first, last = self.recent[0].mono_ns, self.recent[-1].mono_ns
+            n = len(self.recent)
+        return (n - 1) * 1e9 / (last - first) if last > first else float("inf")
+
     def snapshot(self) -> tuple[AcceptedCommand | None, dict]:
         with self._lock:
             return self.latest, self.counters.as_dict()

@@ -286,6 +286,7 @@ class RobotService:
         counters["policy_bad_outputs"] = loco.bad_outputs if loco is not None else 0
         counters["nonfinite_targets"] = self.controller.nonfinite_targets
         counters["applied"] = self.controller.applied_packets  # accepted packets whose targets reached the PD
+        counters["missed"] = self.controller.missed_packets  # the driver's packets between those that did not
         counters["lease"] = vars(lease.counters).copy()
         once_a_second = self._ticks % max(1, int(self.cfg.control_hz)) == 0
         samples_us = applied_us = None

@@ -5,7 +5,8 @@ shutdown: the capture thread runs the source on a `RateLoop` at `fps` (and owns 
 source, because an EGL context belongs to the thread that made it), and the encode
 thread takes whatever frame is newest. Nothing queues: a frame the encoder could not get
 to is replaced and counted. A source that does not need continuous reading is not read
-at all while nobody subscribes.
+at all while nobody subscribes; while someone does, a tick it has nothing new for asks it
+again every few ms until the next tick, so its own jitter does not cost a frame.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from homie_video.sources.base import CameraSource, SourceError
 
 log = logging.getLogger("homie.video")
 JOIN_S = 0.8  # per thread at shutdown; the process exits within 2 s of SIGTERM
+POLL_S = 0.002  # an on-demand source with nothing new asks again this often until the next tick
 
 
 def percentiles_ms(samples_ns, qs=(50, 95)) -> dict[str, float]:
@@ -41,6 +43,7 @@ def percentiles_ms(samples_ns, qs=(50, 95)) -> dict[str, float]:
 class CaptureStats:
     captured: int = 0
     skipped_unwatched: int = 0  # captured (continuous source) while nobody subscribed: not encoded
+    empty_reads: int = 0  # ticks the source had no new frame for (a sim source: no newer robot state yet)
     encode_errors: int = 0
 
 
@@ -72,8 +75,9 @@ class VideoService:
                 if not (src.continuous or pub.watched):
                     continue
                 t = time.perf_counter_ns()
-                frame = src.read()
+                frame = src.read() if src.continuous else self._read_before_next_tick()
                 if frame is None:
+                    self.stats.empty_reads += 1
                     continue
                 if len(self._read_ns) < 100_000:
                     self._read_ns.append(time.perf_counter_ns() - t)
@@ -90,6 +94,16 @@ class VideoService:
                 src.close()
             except Exception:
                 log.exception("closing the %s source failed", src.source.name)
+
+    def _read_before_next_tick(self):
+        """An on-demand source (the simulator's camera) has a frame only once a newer robot state came; the
+        states come at their own rate and jitter, so one that lands just after the tick is still this
+        tick's frame rather than a lost one."""
+        due = self._loop.next_ns
+        while (frame := self.source.read()) is None:
+            if due is None or time.monotonic_ns() + POLL_S * 1e9 >= due or self.shutdown.wait(POLL_S):
+                return None
+        return frame
 
     def _encode(self) -> None:
         pub = self.publisher
@@ -159,6 +173,7 @@ class VideoService:
             "bytes": p.bytes,
             "replaced_before_encoding": self.mailbox.replaced,
             "skipped_unwatched": s.skipped_unwatched,
+            "empty_reads": s.empty_reads,
             "encode_errors": s.encode_errors,
             "capture_overruns": self._loop.stats.overruns,
             "open_attempts": self.source.open_attempts,

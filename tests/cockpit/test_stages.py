@@ -59,3 +59,4 @@ def test_shown_log_pairs_reports_with_pushed_frames_and_counts_bad_ones():
     assert s["n"] == 10 and log.bad_reports == 3
     assert s["glass_to_shown_ms"]["p50"] == pytest.approx(20, abs=0.1)
     assert s["received_to_shown_ms"]["p50"] == pytest.approx(15, abs=0.1)
+    assert s["fps"] == pytest.approx(1000 / 33, abs=0.01)  # by the page's paint times, not the reports' arrival

@@ -222,18 +222,24 @@ def test_a_packet_arriving_within_a_period_reaches_the_pd_before_the_next_tick(r
     assert rig.intake.latest.t_applied_ns > 0
 
 
-@pytest.mark.parametrize("catch_up_s, reached", [(0.006, 2), (0.0, 1)])
-def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch_up_s, reached):
+@pytest.mark.parametrize("catch_up_s, every_ms, reached", [(0.006, 4.0, 2), (0.0, 4.0, 1), (0.006, 2.0, 1)])
+def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch_up_s, every_ms, reached):
     """Two packets land between the same two physics steps, the first asking the left elbow up,
-    the second down. Caught up (`--arm-catch-up-ms 6`), the next step moves the target up and
-    the one after down: each packet had its step at the PD. Without (0, the default), the
-    first is overtaken and the target only goes down."""
+    the second down. Caught up (`--arm-catch-up-ms 6`) while packets come every 4 ms into the
+    PD's 2 ms, the next step moves the target up and the one after down: each packet had its
+    step at the PD. Without (0), the first is overtaken and the target only goes down; so too
+    when they come every 2 ms, as fast as the PD steps, where a queue would never drain."""
     rig = Rig(g1)
     rig.ctl.catch_up_ns = int(catch_up_s * 1e9)
     rig.tick(25)
     start = rig.arms().copy()
     rig.tick(60, arms=start)
     assert rig.ctl.supervisor.mode == "teleop"
+    assert rig.ctl.pd_hz == 500  # this model's 2 ms, on simulated time
+    now, recent = time.monotonic_ns(), list(rig.intake.recent)
+    for i, cmd in enumerate(recent):  # they came at the wall-clock rate the case names
+        cmd.mono_ns = now - int((len(recent) - i) * every_ms * 1e6)
+    assert rig.intake.arrival_hz() == pytest.approx(1000 / every_ms)
     up, down = start.copy(), start.copy()
     up[3] += 0.3
     down[3] -= 0.3
@@ -255,9 +261,10 @@ def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch
             return new
         step(dt, hook)
     b.step = step_and_send
-    applied = rig.ctl.applied_packets
+    applied, missed = rig.ctl.applied_packets, rig.ctl.missed_packets
     rig.ctl.tick(rig.now + DT)
     b.step = step
     assert rig.ctl.applied_packets == applied + reached
+    assert rig.ctl.missed_packets == missed + 2 - reached  # counted by sequence number: the overtaken one
     moves = tuple(np.sign(np.diff(targets[1:4])))  # the steps after the packets landed
     assert moves == ((1.0, -1.0) if reached == 2 else (-1.0, -1.0)), targets

@@ -109,3 +109,30 @@ def test_nobody_watching(session):
     run_for(b, 0.5)
     s = b.summary()
     assert continuous.reads > 0 and s["published"] == 0 and s["skipped_unwatched"] > 0  # a camera is drained
+
+
+class LateCamera(CountingCamera):
+    """An on-demand source whose news comes just after each tick: every other read has nothing."""
+
+    def read(self) -> Frame | None:
+        self.reads += 1
+        return None if self.reads % 2 else Frame(np.zeros((48, 64, 3), np.uint8), time.time_ns())
+
+
+def test_an_on_demand_source_is_asked_again_before_the_tick_is_lost(session):
+    cfg = VideoConfig(fps=10.0, width=64, height=48)
+    camera = LateCamera(continuous=False)
+    service = VideoService(cfg, camera, session, ShutdownSignal(), status_every_s=60)
+    rx = VideoReceiver(session, cfg.robot, cfg.camera)
+    try:
+        assert service.publisher.wait_watched(scaled(5.0))
+        t = threading.Thread(target=service.run, daemon=True)
+        t.start()
+        assert wait_until(lambda: service.stats.captured >= 5, 10.0)
+    finally:
+        service.shutdown.set()
+        t.join(scaled(3.0))
+        rx.close()
+    s = service.summary()
+    # Asked once a tick, half the ticks would be empty; asked again 2 ms later, almost none are.
+    assert s["empty_reads"] * 4 < s["captured"], s

@@ -20,7 +20,7 @@ PENDING = 64  # frames pushed and not yet reported: ~2 s at 30 fps
 class ShownLog:
     def __init__(self, window: int = 300) -> None:
         self._pushed: OrderedDict[int, tuple[int, int, int]] = OrderedDict()
-        self._rows: deque[tuple[float, float, float]] = deque(maxlen=window)
+        self._rows: deque[tuple[float, float, float, float]] = deque(maxlen=window)
         self.bad_reports = 0
         self.total = 0  # frames the page reported shown, ever: a rate over any span
         self.pushed_total = 0  # frames sent to the page, ever
@@ -47,17 +47,23 @@ class ShownLog:
             t_shown = t_shown_ms * 1e6
             self.total += 1
             capture, received, pushed = stamps
-            self._rows.append(((t_shown - capture) / 1e6, (t_shown - received) / 1e6, (t_shown - pushed) / 1e6))
+            self._rows.append(((t_shown - capture) / 1e6, (t_shown - received) / 1e6, (t_shown - pushed) / 1e6,
+                               float(t_shown_ms)))
         return True
 
     def summary(self) -> dict:
-        """Percentiles (ms) of capture -> shown, received -> shown, pushed -> shown."""
+        """Percentiles (ms) of capture -> shown, received -> shown, pushed -> shown, and the rate the
+        page painted those frames at, by its own clock (`fps`, over the window; `last_shown_ms` and
+`total` give it over any longer span)."""
         with self._lock:
-            rows = np.array(self._rows, dtype=float).reshape(-1, 3)
+            rows = np.array(self._rows, dtype=float).reshape(-1, 4)
         if rows.shape[0] == 0:
             return {"n": 0, "total": self.total, "pushed": self.pushed_total}
         p = np.percentile(rows, [50, 95], axis=0)
         names = ("glass_to_shown", "received_to_shown", "pushed_to_shown")
-        return {"n": int(rows.shape[0]), "total": self.total, "pushed": self.pushed_total,
+        span_ms = rows[-1, 3] - rows[0, 3]
+        fps = round(1000.0 * (rows.shape[0] - 1) / span_ms, 2) if span_ms > 0 else None
+        return {"n": int(rows.shape[0]), "total": self.total, "pushed": self.pushed_total, "fps": fps,
+                "last_shown_ms": float(rows[-1, 3]),
                 **{f"{name}_ms": {"p50": round(float(p[0, i]), 1), "p95": round(float(p[1, i]), 1)}
                    for i, name in enumerate(names)}}

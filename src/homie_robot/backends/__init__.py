@@ -51,13 +51,14 @@ class RobotBackend(Protocol):
 @dataclass
 class BackendOptions:
     harness: bool = True  # sim only
+    physics_hz: float | None = None  # sim only: physics steps per second (None: the model's own)
     dds: DdsConfig = field(default_factory=DdsConfig)  # the real robot: DDS domain, interface, state watchdog
 
 
 def _make_sim(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:
     from homie_robot.backends.mujoco_sim import MujocoBackend
 
-    return MujocoBackend(profile, harness=opts.harness)
+    return MujocoBackend(profile, harness=opts.harness, physics_hz=opts.physics_hz)
 
 
 def _make_unitree(profile: RobotProfile, opts: BackendOptions) -> RobotBackend:

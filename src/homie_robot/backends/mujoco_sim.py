@@ -172,6 +172,14 @@ class RobotBinding:
 SubstepHook = Callable[[], "tuple[np.ndarray, np.ndarray] | None"]
 
 
+def set_physics_rate(model: mujoco.MjModel, physics_hz: float | None) -> None:
+    """Step the model `physics_hz` times a second (None: as its file says)."""
+    if physics_hz is not None:
+        if not physics_hz > 0:
+            raise ValueError(f"physics rate must be positive, got {physics_hz}")
+        model.opt.timestep = 1.0 / physics_hz
+
+
 def substeps(model: mujoco.MjModel, dt: float) -> int:
     return max(1, int(round(dt / model.opt.timestep)))
 
@@ -195,9 +203,12 @@ def advance(model: mujoco.MjModel, data: mujoco.MjData, robots: list[RobotBindin
 class MujocoBackend:
     """One G1 alone on the floor (the profile's scene file)."""
 
-    def __init__(self, profile: RobotProfile, *, harness: bool = True, harness_cfg: HarnessConfig | None = None) -> None:
+    def __init__(self, profile: RobotProfile, *, harness: bool = True, harness_cfg: HarnessConfig | None = None,
+                 physics_hz: float | None = None) -> None:
+        """`physics_hz`: physics steps per second (None: the model's own timestep)."""
         self.profile = profile
         self.model = load_model(profile)
+        set_physics_rate(self.model, physics_hz)
         self.data = mujoco.MjData(self.model)
         self.robot = RobotBinding(self.model, profile)
         self.harness = harness

@@ -23,7 +23,7 @@ from homie_common.state import SimTask, SimWorld
 from homie_sim.scene import SceneConfig, build_spec, prefix
 from homie_sim.tasks import Judge, TaskSpec, layout, place_props
 from homie_robot.backends import BackendReading
-from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, SubstepHook, advance, substeps
+from homie_robot.backends.mujoco_sim import HarnessConfig, RobotBinding, SubstepHook, advance, set_physics_rate, substeps
 
 
 class WorldClosed(RuntimeError):
@@ -33,8 +33,9 @@ class WorldClosed(RuntimeError):
 class SharedWorld:
     def __init__(self, profile: RobotProfile, scene: SceneConfig, robots: list[str], *, harness: bool = True,
                  harness_cfg: HarnessConfig | None = None, stall_timeout_s: float = 2.0,
-                 task: TaskSpec | None = None, seed: int = 0) -> None:
-        """`task`: a task scene (its scene is `scene`), laid out by `seed` and judged every period."""
+                 task: TaskSpec | None = None, seed: int = 0, physics_hz: float | None = None) -> None:
+        """`task`: a task scene (its scene is `scene`), laid out by `seed` and judged every period;
+        `physics_hz`: physics steps per second (None: the model's own timestep)."""
         if task is not None and (task.scene is not scene or len(robots) != 1):
             raise ValueError(f"task {task.name!r} runs in its own scene with one robot")
         self.profile, self.scene, self.robots = profile, scene, list(robots)
@@ -43,6 +44,7 @@ class SharedWorld:
         self.seed, self.episode = seed, 0
         self.status = None
         self.model = build_spec(profile, scene, self.robots).compile()
+        set_physics_rate(self.model, physics_hz)
         self.data = mujoco.MjData(self.model)
         self.bindings = {r: RobotBinding(self.model, profile, prefix(r), p) for r, p in zip(self.robots, scene.placements)}
         self.harness = harness
