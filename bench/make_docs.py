@@ -300,30 +300,34 @@ def startup(d: dict) -> list[str]:
 
 
 def fpv_page(d: dict) -> list[str]:
-    rows = [[name, num(r["shown_fps"]), num(r.get("published_fps")), num(r["glass_to_shown_ms"]["p50"]),
+    rows = [[name, num(r["shown_fps"], 2), num(r.get("published_fps")), num(r["glass_to_shown_ms"]["p50"]),
              num(r["glass_to_shown_ms"]["p95"]), num(r["robot_rtf_median"], 2)] for name, r in d["runs"].items()]
     return [f"The sim FPV at {d['size']}, {num(d['fps_asked'], 0)} fps asked, JPEG quality {d['quality']}, shown by "
             "headless Chromium on the operator page while `homie-robot --sim` runs; the camera with its simplified "
-            "meshes (the default) and with the full ones, one after the other ([video.md](video.md)).", "",
+            "meshes (the default) and with the full ones, one after the other ([video.md](video.md)). Shown: the "
+            "frames the page painted, by its own clock; published: the camera's sequence numbers over the time "
+            "between two status requests (which reads a little low).", "",
             *table(["camera meshes", "shown (fps)", "published by the camera (fps)", "capture -> shown p50 (ms)", "p95 (ms)",
                     "robot x real time"], rows)]
 
 
 def arm_rate(d: dict) -> list[str]:
     rows = []
-    for name, label in (("tick", "once per 50 Hz tick (first)"), ("physics, newest", "before every physics step, "
-                        "the newest packet (now)"), ("physics, in turn", "before every physics step, each packet in "
-                        "turn (`--arm-catch-up-ms 6`)")):
+    for name, label in (("tick, 500 Hz", "once per 50 Hz tick, 500 Hz physics (first)"),
+                        ("newest, 500 Hz", "before every 500 Hz physics step, the newest packet (session 17)"),
+                        ("in turn, 1 kHz", "before every 1 kHz physics step, each packet in turn (now)")):
         r = d["results"][name]
         sp = r["sent_to_pd_ms"]
-        rows.append([label, f"{r['applied']} of {r['accepted']} ({pct(r['applied_share'], 2)})", num(sp["p50"], 2),
+        rows.append([label, f"{r['applied']} ({pct(r['applied_share'], 2)})", str(r["missed"]), num(sp["p50"], 2),
                      num(sp["p99"], 2), num(sp["max"], 2), num(r["device_to_sent_p99_ms"], 2),
                      num(r["device_to_pd_p99_bound_ms"], 2)])
     return [f"A cockpit at {num(d['rate_hz'], 0)} Hz (wave script) into `homie-robot --sim` on the shipped π_loco, "
-            "arm targets applied once per tick, before every physics step from the newest packet, and before every "
-            "physics step from each packet in turn (`--arm-catch-up-ms`), one after the other in one run; the "
-            "robot's own sent -> PD figure of every applied packet ([architecture.md](architecture.md)).", "",
-            *table(["arm targets applied", "packets that reached the PD", "sent -> PD p50 (ms)", "p99 (ms)",
+            "three ways one after the other in one run: arm targets applied once per tick; before every physics step "
+            "from the newest packet; before every physics step at 1 kHz from each packet in turn "
+            "(`--physics-hz 1000 --arm-catch-up-ms 20`, the defaults). Reached: the driving cockpit's packets whose "
+            "arm values reached the PD; missed: those between them, by sequence number, that never did. Sent -> PD "
+            "is the robot's own figure of every packet that reached it ([architecture.md](architecture.md)).", "",
+            *table(["arm targets applied", "packets that reached the PD", "missed", "sent -> PD p50 (ms)", "p99 (ms)",
                     "max (ms)", "device -> sent p99 (ms)", "device -> PD p99, at most (ms)"], rows)]
 
 
@@ -419,21 +423,24 @@ NOTES = {
     "startup.json": "Measured 2026-12-21 with the training run paused and the machine's file cache warm. On a "
     "cold or busy machine the compile took 5-12 s (and the cockpit used to give up after 10 s); what is left beside "
     "the phases is the interpreter, the imports and the first tick.",
-    "fpv_page.json": "Measured 2026-12-24 (session 17) with the training runs paused. On this host the two cores "
-    "are full (the camera about 0.6 of a core, Chromium 0.7, the robot 0.3, the cockpit 0.3) and the robot runs at "
-    "0.94-0.97x real time. Three changes, measured in turn the same hour: the page decoded every frame it was sent "
-    "but set the image anew while one still loaded, which aborted it: 20.2 of 24.4 fps shown, p95 162 ms; one "
-    "frame at a time: 27.5 of 27.9; the pelvis, palms and torso welded so they simplify too (57 000 triangles for "
-    "77 000): 28.3, p95 108 ms; the cockpit no longer decoding the frames it only relays: 29.4 and 29.3 in two "
-    "runs, p95 90 and 104 ms. Session 15's host, less loaded, showed 29.6 fps at p95 61 ms.",
-    "arm_rate.json": "Measured 2026-12-24 (session 17) with the training run paused. Once per tick, 9 packets in 10 "
-    "never reached the PD (a newer one came before the next tick). From the newest packet before every physics "
-    "step, the losses are a packet now and then that two landed within one 2 ms step, and a stall of the control "
-    "thread (a wait that overslept by 12 ms as the cockpit began to drive; not the garbage collector, not a "
-    "publish; cause not found); taken in turn, "
-    "those come too, but a queue that forms at 500 Hz into 500 Hz drains only when the cockpit's timing leaves a "
-    "gap, so the tail grows. Eight runs of the same kind this session: newest 99.7-99.97 % at p99 1.95-2.77 ms, "
-    "in turn (2.5-6 ms) 99.8-100 % at p99 2.0-5.7 ms: the spread run to run is as large as the difference.",
+    "fpv_page.json": "Measured 2026-12-24 (session 18) with the training run paused and the robot's physics at 1 kHz. "
+    "The camera published all but one or two of its 30 frames a second (one late tick at the start, one tick with no "
+    "newer robot state: such a tick now asks again every 2 ms until the next); the page painted 29.99-30.00 fps, "
+    "its clock's resolution a frame in the run. Session 17, on the same host busier, showed 29.3-29.4 fps at p95 "
+    "90-104 ms after three changes: one frame decoded at a time (the page used to set the image anew while one "
+    "still loaded, aborting it: 20.2 of 24.4 shown), the pelvis, palms and torso welded so they simplify too "
+    "(57 000 triangles for 77 000), and the cockpit relaying JPEGs without decoding them.",
+    "arm_rate.json": "Measured 2026-12-24 (session 18) with the training run paused. Once per tick, 9 packets in 10 "
+    "never reached the PD (a newer one came before the next tick). From the newest packet before every 500 Hz "
+    "physics step, a packet is lost now and then when two land within one 2 ms step: 0-2 a run on a quiet machine, "
+    "9 (99.77 %) with the training run going beside it. Taken in turn at 500 Hz those come too, but a queue that "
+    "forms at 500 Hz into 500 Hz drains only when the cockpit leaves a gap (session 17: p99 up to 5.7 ms; here p50 "
+    "6.8 ms with 20 ms allowed). At 1 kHz the PD outpaces the cockpit two to one and a queue drains at once: 0 "
+    "missed in each of four runs (one beside the training run), sent -> PD p99 1.6-2.7 ms. The robot takes packets in "
+    "turn only while its PD steps at least 1.5 times as often as they arrive, so a faster cockpit (or the G1's "
+    "500 Hz rt/lowcmd) gets the newest instead of a queue. The one max of 20 ms a run is a stall of the control "
+    "thread as the cockpit begins to drive (cause not found); the packets it held still reach the PD, in turn. "
+    "1 kHz costs the robot service 0.10 of a core for 0.06.",
     "fleet_scale.json": "Measured 2026-12-21 (session 15) with the training run paused. Each robot and its "
     "cockpit cost about 0.2 of a core together (robot service 0.1, cockpit at 250 Hz 0.1), the router about 0.02 "
     "per robot: at 8 robots the two cores are full, and the queueing is what the latency shows; the router itself "
