@@ -62,9 +62,10 @@ class Controller:
         self.locomotion = locomotion  # None: the legs hold the default pose (harness on)
         self.nonfinite_targets = 0  # ticks whose targets held a NaN or inf, replaced by the measured q
         # Upper-body targets at the physics rate: a backend that takes targets between its
-        # physics steps gets the newest packet's arms, hands and waist before each one, through
-        # the same lease check, engage gate and slew limit, so a packet waits one physics step
-        # (1 ms at the service's default 1 kHz), not up to a whole 20 ms tick; π_loco's legs stay at the tick.
+        # physics steps gets the next packet's arms, hands and waist before each one (`_fresh`),
+        # through the same lease check, engage gate and slew limit, so a packet waits one physics
+        # step (1 ms at the service's default 1 kHz), not up to a whole 20 ms tick; π_loco's legs
+        # stay at the tick.
         self.substeps = backend.substeps(self.dt) if at_physics_rate and hasattr(backend, "substeps") else 1
         self.dt_sub = self.dt / self.substeps
         self.applied_packets = 0  # accepted packets whose targets reached the PD
