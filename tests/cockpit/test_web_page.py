@@ -312,6 +312,15 @@ def test_driving_from_the_page_with_keys_and_a_gamepad(stack, browser, tmp_path)
         page.keyboard.up("w")
         page.keyboard.up("a")
         assert rec.wait_for(lambda s: abs(s.loco[0]) < 1e-6 and abs(s.loco[2]) < 1e-6, timeout=5)
+        # Keys typed into the robot picker choose a robot; they do not drive.
+        page.evaluate("() => { document.getElementById('picker').hidden = false; document.getElementById('robots').focus(); }")
+        n = len(rec.snapshot())
+        page.keyboard.down("w")
+        time.sleep(scaled(1.0))
+        page.keyboard.up("w")
+        typed = rec.snapshot()[n:]
+        assert len(typed) > 10 and max(s.loco[0] for s in typed) < 1e-6, [s.loco[0] for s in typed]
+        page.locator("body").click()
         # A gamepad (the Gamepad API, faked in the page: no pad is plugged into a CI runner):
         # left stick pushed forward, right stick to the right.
         page.evaluate("""() => { navigator.getGamepads = () => [{ axes: [0, -1, 0.8, 0],

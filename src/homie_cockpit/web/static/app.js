@@ -54,6 +54,11 @@ function driveTick(defaultHeight) {
 document.addEventListener("keydown", (ev) => {
   if (!driveFromPage) return;
   const k = ev.key.toLowerCase();
+  // Keys meant for a control (the robot picker's type-to-select, its arrows) never drive; space still stops.
+  if (ev.target instanceof Element && ev.target.closest("input, select, textarea")) {
+    if (k === " ") held.clear();
+    return;
+  }
   if (ev.repeat && k !== "r" && k !== "f") return;  // a held key stays held; r/f step on every repeat
   if ("wsadqe".includes(k) && k.length === 1) held.add(k);
   else if (k === "r" && height !== null) height += DRIVE.heightStep;
