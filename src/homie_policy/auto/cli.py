@@ -13,6 +13,7 @@ import numpy as np
 
 from homie_cli.commands import Subcommand, console, dispatch, program_parser
 from homie_cli.options import add_options, from_args
+from homie_policy.auto.config import PolicyDriveConfig
 from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 
 
@@ -49,15 +50,11 @@ def policy_main(argv: list[str] | None = None) -> int:
 def policy_run(argv: list[str]) -> int:
     p = program_parser("homie-policy", "π_auto drives the robot (an operator may take over)", SUBCOMMANDS)
     p.add_argument("--checkpoint", type=Path, required=True)
-    p.add_argument("--robot", default="g1a")
-    p.add_argument("--profile", default="g1")
-    p.add_argument("--rate", type=float, default=50.0, help="packets per second (default 50)")
+    add_options(p, PolicyDriveConfig)
     p.add_argument("--duration", type=float, help="stop after this many seconds")
-    p.add_argument("--lease-wait", type=float, default=10.0)
     p.add_argument("--reset-scene", type=int, metavar="SEED",
                    help="a simulated task scene: once holding the lease, start a new episode laid out for SEED "
                         "(-1: the next seed)")
-    p.add_argument("--source-id", type=int, help="this source's id, 0..65535 (default: a random one)")
     p.add_argument("--ensemble-k", type=float, metavar="K",
                    help="temporal ensembling: chunk i (0 the newest) weighs exp(K i); negative favours the newest, "
                         "-10 plays the newest chunk alone (default: driver.py's ENSEMBLE_K, older chunks weigh more)")
@@ -66,16 +63,13 @@ def policy_run(argv: list[str]) -> int:
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s", stream=sys.stderr)
     from homie_drive.driver import Driver
-    from homie_drive.config import DriveConfig
     from homie_drive.lease_client import LeaseError
     from homie_common.profiles import load_profile
     from homie_policy.auto.driver import PolicyInput
 
     try:
-        profile = load_profile(a.profile)
-        ids = {} if a.source_id is None else {"source_id": a.source_id}
-        cfg = DriveConfig(robot=a.robot, profile=a.profile, rate_hz=a.rate, name="pi_auto", auto=True,
-                          lease_wait_s=a.lease_wait, **ids)
+        cfg = from_args(PolicyDriveConfig, a)
+        profile = load_profile(cfg.profile)
         shutdown = ShutdownSignal().install()
         session = open_session(ZenohOptions.from_args(a, default_connect=DEFAULT_ENDPOINT))
     except (SessionError, ValueError) as exc:
@@ -83,7 +77,7 @@ def policy_run(argv: list[str]) -> int:
         return 2
     device = cockpit = None
     try:
-        device = PolicyInput(a.checkpoint, session, a.robot, profile,
+        device = PolicyInput(a.checkpoint, session, cfg.robot, profile,
                              **({} if a.ensemble_k is None else {"ensemble_k": a.ensemble_k}))
         cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown)
         cockpit.take_control()
