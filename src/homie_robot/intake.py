@@ -170,14 +170,13 @@ class CommandIntake:
         docs/benchmarks.md has what each costs). Cheap enough for every physics step.
         `now_ns` is on the clock of the packets' `mono_ns`.
         """
+        newer = []  # newest first, back to the one applied: usually none or one
         with self._lock:
-            items = list(self.recent)
-        start = 0
-        for i in range(len(items) - 1, -1, -1):
-            if items[i] is applied:
-                start = i + 1
-                break
-        after = [c for c in items[start:] if usable(c)]
+            for c in reversed(self.recent):
+                if c is applied:
+                    break
+                newer.append(c)
+        after = [c for c in reversed(newer) if usable(c)]
         if not after:
             return None
         for c in after[:-1]:
