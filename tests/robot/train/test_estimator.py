@@ -111,12 +111,14 @@ def test_a_state_from_before_the_target_network_loads_and_keeps_its_learning(tmp
     source.env.close()
 
 
-@pytest.mark.skipif(not (SHIPPED_RESUME / "envs.pt").is_file(), reason="no shipped resume state")
-def test_the_shipped_resume_state_resumes():
+@pytest.mark.skipif(not (SHIPPED_RESUME / "envs.pt").is_file(),
+                    reason=f"the shipped π_loco's resume state is not at {SHIPPED_RESUME} (a checkout without its "
+                           "artifacts, e.g. a sparse one): nothing to resume")
+def test_the_shipped_resume_state_resumes(tmp_path):
     from homie_train_loco.trainer import Trainer, load_state
 
     iteration = int(load_state(SHIPPED_RESUME)["iteration"])
-    t = Trainer.resume(SHIPPED_RESUME, out_dir=Path("/tmp/homie_test_shipped_resume"))
+    t = Trainer.resume(SHIPPED_RESUME, out_dir=tmp_path)
     t.cfg.run.progress = False
     row = t.iterate()
     assert row["iteration"] == iteration + 1
