@@ -40,7 +40,9 @@ class TrainConfig:
     device: str = "cuda" if torch.cuda.is_available() else "cpu"
     threads: int | None = field(default=None, metadata=opt(
         "torch CPU threads (none: torch's choice; 1 on a busy 2-core machine, where 2 ran 10x slower)"))
-    image_size: tuple[int, int] = (96, 72)  # width, height fed to the model
+    # The head camera is recorded at 320x240; the model sees it smaller, to train on a CPU.
+    image_width: int = field(default=96, metadata=opt("width of the image fed to the model", unit="px"))
+    image_height: int = field(default=72, metadata=opt("height of the image fed to the model", unit="px"))
     include_failed: bool = field(default=False, metadata=opt(
         "train on episodes a task scene judged failed too"))
     shift_px: int = field(default=4, metadata=opt("random image shift, up to this many pixels each way (0: none)",
@@ -58,6 +60,11 @@ class TrainConfig:
         unit="s"))
     time_jitter_s: float = field(default=0.5, metadata=opt(
         "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.image_width <= 640 and 16 <= self.image_height <= 480):
+            raise ValueError(f"--image-width/--image-height must be 16-640 x 16-480 px, "
+                             f"got {self.image_width}x{self.image_height}")
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +87,7 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    demos: DemoArrays = load_demos(dataset, cfg.image_size, cfg.include_failed, with_layout=cfg.layout_aux > 0)
+    demos: DemoArrays = load_demos(dataset, (cfg.image_width, cfg.image_height), cfg.include_failed, with_layout=cfg.layout_aux > 0)
     targets, mask = demos.chunks(cfg.chunk)
     aux = demos.layout
     pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
