@@ -166,8 +166,9 @@ class CommandIntake:
         Why not always the newest: a cockpit may send as fast as the physics steps (500 Hz),
         so now and then two packets land within one step, and the older one would never
         reach the PD. Taken in turn, each packet gets a step; the age limit keeps a burst
-        after a stall from being replayed late (0: the newest only, the service's default:
-        docs/benchmarks.md has what each costs). Cheap enough for every physics step.
+        after a stall from being replayed late (0: the newest only; the controller passes 0
+        too while packets come nearly as fast as the PD steps: docs/benchmarks.md has what
+        each costs). Cheap enough for every physics step.
         `now_ns` is on the clock of the packets' `mono_ns`.
         """
         newer = []  # newest first, back to the one applied: usually none or one
