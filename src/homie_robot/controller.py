@@ -85,7 +85,7 @@ class Controller:
         # `period_wall_s` shared out), so the substeps are spread over the period as a motor's
         # PD cycles are. None: as fast as the CPU allows (tests and tools on simulated time).
         self.pace_s = None if period_wall_s is None else period_wall_s / self.substeps
-        self.pd_hz = self.substeps / (period_wall_s if period_wall_s is not None else self.dt)  # wall-clock rate
+        self.pd_hz = self.substeps / (period_wall_s if period_wall_s is not None else self.dt)  # paced: wall clock
         self._tick_mono = 0.0
         self._substep = 0
 

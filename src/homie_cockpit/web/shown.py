@@ -54,7 +54,7 @@ class ShownLog:
     def summary(self) -> dict:
         """Percentiles (ms) of capture -> shown, received -> shown, pushed -> shown, and the rate the
         page painted those frames at, by its own clock (`fps`, over the window; `last_shown_ms` and
-`total` give it over any longer span)."""
+        `total` give it over any longer span)."""
         with self._lock:
             rows = np.array(self._rows, dtype=float).reshape(-1, 4)
         if rows.shape[0] == 0:
