@@ -24,6 +24,7 @@ from homie_robot.supervisor import SafetyConfig, Supervisor
 from homie_robot.targets import TargetShaper
 
 CATCH_UP_MARGIN = 1.5  # packets are taken in turn only while the PD steps this many times as often as they come
+FOLLOWING = ("teleop", "auto")  # the modes whose targets follow each packet (engaging ramps toward one)
 
 
 class Controller:
@@ -68,9 +69,10 @@ class Controller:
         # stay at the tick.
         self.substeps = backend.substeps(self.dt) if at_physics_rate and hasattr(backend, "substeps") else 1
         self.dt_sub = self.dt / self.substeps
-        self.applied_packets = 0  # accepted packets whose targets reached the PD
+        self.applied_packets = 0  # packets whose targets reached the PD while teleop or auto followed them
         # The driving cockpit's packets between two applied ones (by sequence number) that never
         # did: overtaken by a newer one, refused or lost on the way. 0 is "every packet".
+        # Counted from the newest packet as teleop or auto begins.
         self.missed_packets = 0
         self.applied_log = LatencyLog()  # t_applied - t_send (ns) of each, drained once a second into the state
         self._applied: AcceptedCommand | None = None
@@ -102,12 +104,18 @@ class Controller:
             sup.request_damping("the robot's own state stopped coming (backend watchdog)")
         mode = sup.update(now_ns, latest, self.lease.epoch, r.q[pr.arm_idx], gravity_xy(r.imu_quat))
 
+        following = mode in FOLLOWING
         if sup.changed:
             self._on_enter(mode, now_ns, r)
+            if following:
+                # From the newest packet: those sent while the robot engaged or held are neither
+                # replayed in turn (up to 20 ms late) nor counted as missed.
+                self._applied = None
         self._catching_up = self.catch_up_ns > 0 and self.pd_hz >= CATCH_UP_MARGIN * self.intake.arrival_hz()
         head = latest
         if sup.driving and latest is not None:
-            head = self._fresh(now_ns) or latest  # the next to apply (intake.next_after), else the newest again
+            # The next to apply (intake.next_after), else the newest again.
+            head = (None if sup.changed else self._fresh(now_ns)) or latest
             self._follow(head, now_ns)
         elif mode == "home":
             goal = pr.default_pose[self._upper]
@@ -135,7 +143,7 @@ class Controller:
         self.backend.set_targets(targets, kp, kd)
         if head is not None and head.t_applied_ns == 0 and sup.driving:
             head.t_applied_ns = time.time_ns()
-        if head is not None and head is not self._applied and sup.driving:
+        if head is not None and head is not self._applied and following:
             self._mark_applied(head)
         if self.substeps > 1:
             # Slots from the period's first physics step, which goes now: counted from the tick's
@@ -187,7 +195,7 @@ class Controller:
         """The next packet not applied yet that may drive now (teleop or auto, the engaged holder's):
         the oldest of those younger than the catch-up age, else the newest."""
         sup = self.supervisor
-        if sup.mode not in ("teleop", "auto"):
+        if sup.mode not in FOLLOWING:
             return None
         epoch = sup.engaged_epoch
 

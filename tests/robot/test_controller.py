@@ -268,3 +268,24 @@ def test_two_packets_within_one_physics_step_both_reach_the_pd_in_turn(g1, catch
     assert rig.ctl.missed_packets == missed + 2 - reached  # counted by sequence number: the overtaken one
     moves = tuple(np.sign(np.diff(targets[1:4])))  # the steps after the packets landed
     assert moves == ((1.0, -1.0) if reached == 2 else (-1.0, -1.0)), targets
+
+
+def test_packets_sent_while_engaging_are_neither_replayed_nor_counted_missed(g1):
+    """Three packets a tick while the engage ramp runs (it heads for the newest pose, tick by
+    tick): as teleop begins, the robot follows the newest packet and counts from it, so the
+    ramp's packets are not applied late in turn nor reported as missed."""
+    rig = Rig(g1)
+    rig.ctl.catch_up_ns = int(0.02 * 1e9)
+    rig.tick(25)
+    start = rig.arms().copy()
+    for _ in range(200):
+        if rig.ctl.supervisor.mode == "teleop":
+            break
+        for _ in range(3):
+            rig.send(start)
+        rig.tick()
+    assert rig.ctl.supervisor.mode == "teleop"
+    newest = rig.intake.latest
+    assert rig.ctl._applied is newest and rig.ctl.applied_packets == 1
+    rig.tick(10, arms=start)
+    assert rig.ctl.missed_packets == 0 and rig.ctl.applied_packets == 11
