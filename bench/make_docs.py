@@ -443,11 +443,15 @@ NOTES = {
     "then, up to 20 ms late (the max of 20 ms in the first four runs). What is left of the max, 11-12 ms once a "
     "run, is a stall of the control thread as the cockpit begins to drive (cause not found). 1 kHz costs the "
     "robot service 0.10 of a core for 0.06.",
-    "fleet_scale.json": "Measured 2026-12-21 (session 15) with the training run paused. Each robot and its "
-    "cockpit cost about 0.2 of a core together (robot service 0.1, cockpit at 250 Hz 0.1), the router about 0.02 "
-    "per robot: at 8 robots the two cores are full, and the queueing is what the latency shows; the router itself "
-    "is not the limit. A machine that keeps every robot within 2x of one robot needs roughly a quarter of a core "
-    "per robot and cockpit, with headroom: 8 robots want 4 cores or more.",
+    "fleet_scale.json": "Measured 2026-12-24 (session 18) with the training run paused (session 15's run, on an "
+    "older kernel: N = 4 p99 2.2 ms, N = 8 29 ms at 88.5 %). Each robot and its cockpit cost about "
+    "0.17 of a core together (robot service 0.09, cockpit at 250 Hz 0.09), the router about 0.02 per robot: at 8 "
+    "robots the two cores are full, and the queueing is what the latency shows; the router itself is not the "
+    "limit. No one hot spot: of a robot service's 0.09, the thread that takes the packets is 0.04 (judging one, "
+    "`CommandIntake.offer`, is 36 µs: 0.009 of a core at 250 Hz), the 50 Hz loop 0.02, Zenoh's own threads 0.03; a "
+    "Zenoh callback in place of the channel and its thread saved nothing. A machine that keeps every robot within "
+    "2x of one robot needs roughly a quarter of a core per robot and cockpit, with headroom: 8 robots want 4 cores "
+    "or more.",
     "g1_dds.json": "Measured 2026-12-21 (session 15) with the training run paused, in a slow spell of this shared "
     "machine: an hour earlier the same codec measured 13 and 11 µs (homie) against 499 and 270 µs (SDK) for the "
     "encodes, and the whole stack 0.27 / 0.44 / 0.12 cores. The command leg is mostly the wait "
