@@ -19,10 +19,11 @@ class SlowPublisher:
 def test_messages_go_out_in_order_while_the_caller_never_waits():
     pub = SlowPublisher()
     box = Outbox(maxlen=8)
-    t = time.monotonic()
     for i in range(5):
         box.put(pub, bytes([i]))
-    assert time.monotonic() - t < 1.0  # the publisher is stuck; put still returned
+    # The publisher is stuck until the gate opens: a put that waited for it would have come back
+    # only after its 5 s timeout, with the message published. None is yet, so none waited.
+    assert pub.got == []
     pub.gate.set()
     box.close()
     assert pub.got == [bytes([i]) for i in range(5)] and box.dropped == 0

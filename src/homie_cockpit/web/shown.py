@@ -59,7 +59,7 @@ class ShownLog:
             rows = np.array(self._rows, dtype=float).reshape(-1, 4)
         if rows.shape[0] == 0:
             return {"n": 0, "total": self.total, "pushed": self.pushed_total}
-        p = np.percentile(rows, [50, 95], axis=0)
+        p = np.percentile(rows[:, :3], [50, 95], axis=0)
         names = ("glass_to_shown", "received_to_shown", "pushed_to_shown")
         span_ms = rows[-1, 3] - rows[0, 3]
         fps = round(1000.0 * (rows.shape[0] - 1) / span_ms, 2) if span_ms > 0 else None
