@@ -14,7 +14,7 @@ Pick & Place: a can on a table, anywhere over 20 x 30 cm and +-30 deg of yaw in 
 the right hand (where a G1 reaches palm down without stepping: the workspace map in
 docs/pi-auto.md), goes into a
 tray that also starts at a random place; success once the can rests inside the tray,
-released, for 1 s. Squat Pick: a taller can (16 cm) stands on a 0.3 m stool in front of the
+released, for 1 s. Squat Pick: a taller can (20 cm) stands on a 0.3 m stool in front of the
 robot, below where a standing G1's hands reach; success once it is held 0.2 m above where it
 stood with the robot back up (pelvis 0.65 m above its feet) for 2 s.
 """
@@ -40,11 +40,12 @@ TABLE_AT = (0.38, -0.05)  # its centre; the front edge 0.13 m ahead of the pelvi
 CAN = (0.025, 0.025, 0.05)  # half extents: a 5 x 5 x 10 cm can, what a Dex3-1 hand closes around
 TRAY = (0.08, 0.08, 0.03)  # inner half extents and wall height
 STOOL_TOP = 0.3
-# Squat Pick's can is taller, 5 x 5 x 16 cm: gripped 5 cm below its top, as the table's can is, it is
-# then 0.41 m above the floor, out of reach of a standing G1 and in reach of the squatting one. The
-# shipped π_loco's squat bottoms out at a 0.49 m pelvis: the 10 cm can's grip point (0.35 m) was
-# 6-12 cm beyond the hand in 11 of 20 layouts tried (expert.py).
-TALL_CAN = (0.025, 0.025, 0.08)
+# Squat Pick's can is taller, 5 x 5 x 20 cm: gripped 5 cm below its top, as the table's can is, it is
+# then 0.45 m above the floor (its top at 0.50 m), out of reach of a standing G1 and in reach of the
+# squatting one. The shipped π_loco's squat bottoms out at a 0.49 m pelvis: the 10 cm can's grip point
+# (0.35 m) was 6-12 cm beyond the hand in 11 of 20 layouts tried, and with a 16 cm can (0.41 m) the
+# expert still gave 14 of 60 layouts up, the hand 4-8 cm short of it; with this one, none of 60.
+TALL_CAN = (0.025, 0.025, 0.10)
 # The can's and the tray's footprints as circles (half diagonals, the tray with its walls) plus 2 cm
 CLEARANCE = math.hypot(CAN[0], CAN[1]) + math.hypot(TRAY[0] + 0.01, TRAY[1] + 0.01) + 0.02
 
