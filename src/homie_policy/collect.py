@@ -21,10 +21,16 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from homie_cli.commands import console
+from homie_common.keys import RobotKeys
+from homie_policy.recorder.live import LatestStates
 from homie_policy.simstack import ROBOT, SimStack, exe
 
 EXPERT_SOURCE = 900
+POLICY_SOURCE = 901  # the policy a DAgger round's expert takes over from
+NOT_DRIVEN = ("the policy never drove", "the policy succeeded alone")  # a round's episodes the expert left alone
 
 
 def saved_episodes(out: Path) -> int:
@@ -57,7 +63,65 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", default="320x240", help="camera image size (default 320x240)")
     p.add_argument("--logs", type=Path, help="folder for the processes' logs (default: OUT.logs beside OUT)")
     p.add_argument("--json", type=Path, metavar="FILE", help="write the run's figures as JSON")
+    p.add_argument("--policy", type=Path, metavar="CKPT",
+                   help="a DAgger round: this π_auto drives each episode first, then the expert takes over")
+    p.add_argument("--takeover", type=seconds_range, default=(3.0, 14.0), metavar="A-B",
+                   help="with --policy: the expert takes over this long after the robot began to follow the "
+                        "policy, drawn per seed (default 3-14 s)")
     return p
+
+
+def seconds_range(text: str) -> tuple[float, float]:
+    lo, sep, hi = text.partition("-")
+    try:
+        a, b = float(lo), float(hi)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A-B in seconds, got {text!r}") from None
+    if not sep or not 0 <= a <= b:
+        raise argparse.ArgumentTypeError(f"expected A-B with 0 <= A <= B, got {text!r}")
+    return a, b
+
+
+def takeover_after(seed: int, span: tuple[float, float]) -> float:
+    return float(np.random.default_rng([seed, 0xDA]).uniform(*span))
+
+
+def expert_episode(stack: SimStack, task: str, seed: int) -> int | None:
+    """The expert lays the scene out for `seed` and drives it from the start."""
+    cockpit = stack.spawn(f"cockpit-{seed}", [
+        exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert", task,
+        "--reset-scene", str(seed), "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
+    return stack.finish(cockpit, 180)
+
+
+def takeover_episode(stack: SimStack, states: LatestStates, args, seed: int) -> tuple[int | None, str]:
+    """The policy lays the scene out and drives; the expert takes over after a while and finishes.
+    (the cockpit's exit status, what happened in words)."""
+    after = takeover_after(seed, args.takeover)
+    policy = stack.spawn(f"policy-{seed}", [
+        exe("homie-policy"), "--checkpoint", str(args.policy), "--robot", ROBOT, "--connect", stack.endpoint,
+        "--reset-scene", str(seed), "--source-id", str(POLICY_SOURCE), "--duration", str(after + 240)])
+    try:
+        began, deadline = None, time.monotonic() + 60
+        while began is None:
+            st = states.latest()
+            if st is not None and st.value.mode == "auto" and st.value.lease_holder == POLICY_SOURCE:
+                began = time.monotonic()
+            elif policy.poll() is not None or time.monotonic() > deadline:
+                return None, "the policy never drove"
+            else:
+                time.sleep(0.02)
+        while time.monotonic() < began + after and policy.poll() is None:
+            verdict = stack.verdicts.of(seed)
+            if verdict is not None and verdict.success:  # nothing to take over: nothing is recorded
+                return None, "the policy succeeded alone"
+            time.sleep(0.02)
+        cockpit = stack.spawn(f"cockpit-{seed}", [
+            exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert",
+            f"{args.task}:takeover", "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
+        return stack.finish(cockpit, 180), f"took over at {after:.1f} s"
+    finally:
+        stack.finish(policy, 0)  # it stood by since the takeover
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,30 +139,38 @@ def main(argv: list[str] | None = None) -> int:
         stack.start({"record": [exe("homie-record"), "--out", str(args.out), "--task", task.description,
                                 "--size", args.size, "--connect", stack.endpoint]})
         before = saved_episodes(args.out)
+        states = LatestStates(stack.session, RobotKeys(ROBOT)) if args.policy is not None else None
         for i in range(args.episodes):
             seed, t0, count = args.seed + i, time.monotonic(), saved_episodes(args.out)
-            cockpit = stack.spawn(f"cockpit-{seed}", [
-                exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert", args.task,
-                "--reset-scene", str(seed), "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
-            rc = stack.finish(cockpit, 180)
+            if states is None:
+                rc, how = expert_episode(stack, args.task, seed), ""
+            else:
+                rc, how = takeover_episode(stack, states, args, seed)
+            expert_drove = how not in NOT_DRIVEN
             # the recorder closes the episode once driving has stopped for a while, then writes
             # it (a missing camera frame can cut it in two: then both parts are written)
-            wait_until = time.monotonic() + 30
+            wait_until = time.monotonic() + (30 if expert_drove else 0)
             while saved_episodes(args.out) <= count and time.monotonic() < wait_until:
                 time.sleep(0.2)
             time.sleep(1.0)
             verdict, stored = stack.verdicts.of(seed), stored_verdicts(args.out, since=count).get(seed)
-            ok = stored if stored is not None else bool(verdict is not None and verdict.success)
+            ok = expert_drove and (stored if stored is not None else bool(verdict is not None and verdict.success))
             results.append({"seed": seed, "success": ok, "cockpit_rc": rc, "detail": verdict.detail if verdict else None,
                             "wall_s": round(time.monotonic() - t0, 1)})
+            if how:
+                results[-1]["round"] = how
             done = sum(r["success"] for r in results)
             bar = "#" * round(30 * (i + 1) / args.episodes)
             print(f"[{bar:<30}] {i + 1}/{args.episodes} seed {seed}: {'success' if ok else 'failed':7} "
                   f"expert {done}/{i + 1} ({100 * done / (i + 1):.0f} %), {results[-1]['wall_s']:.0f} s"
+                  + (f", {how}" if how else "")
                   + ("" if ok else f" ({results[-1]['detail']})"), flush=True)
+        if states is not None:
+            states.close()
     saved = saved_episodes(args.out) - before
     n_ok = sum(r["success"] for r in results)
     summary = {"task": args.task, "episodes": len(results), "expert_successes": n_ok,
+               "policy_alone": sum(r.get("round") == NOT_DRIVEN[1] for r in results),
                "expert_success_rate": n_ok / max(len(results), 1), "saved_episodes": saved,
                "wall_s": round(time.monotonic() - t_start, 1), "episodes_detail": results}
     print(f"homie-policy collect: {len(results)} episodes of {args.task}, the expert succeeded in {n_ok} "

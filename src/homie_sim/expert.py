@@ -75,7 +75,8 @@ class ExpertPlan:
     """One episode's demonstration, driven by the world's qpos (`qpos_source`) as it goes."""
 
     def __init__(self, task: TaskSpec, profile: RobotProfile, qpos_source: Callable[[], np.ndarray | None],
-                 variation: Variation = Variation(), model: mujoco.MjModel | None = None) -> None:
+                 variation: Variation = Variation(), model: mujoco.MjModel | None = None,
+                 takeover: TeleopFrame | None = None) -> None:
         self.task, self.profile, self.qpos_source, self.v = task, profile, qpos_source, variation
         self.model = model if model is not None else build_spec(profile, task.scene, [ROBOT]).compile()
         self.data = mujoco.MjData(self.model)
@@ -85,6 +86,12 @@ class ExpertPlan:
         self.arms = default[self.arm_idx].copy()  # 14, left then right
         self.hand = 0.0
         self.height = STAND_HEIGHT
+        if takeover is not None:  # from what the one driving before commanded: no settling, no jump home
+            self.phases = tuple(p for p in self.phases if p.name != "settle")
+            if takeover.arms is not None:
+                self.arms = np.asarray(takeover.arms, dtype=float).copy()
+            if takeover.loco is not None:
+                self.height = float(takeover.loco[3])
         self._from = (self.arms.copy(), self.hand, self.height)
         self._to = self._from
         self._phase = -1

@@ -48,3 +48,16 @@ def test_a_slow_phase_start_does_not_stall_the_sender(g1):
         assert frame is None and 3.9 < t < 6.0  # it still ends when the plan does
     finally:
         expert.close()
+
+
+def test_the_expert_takes_over_only_when_asked_and_names_its_one_mode(g1):
+    import pytest
+
+    from homie_drive.frame import InputError
+
+    assert ExpertInput("squat-pick", g1).takeover is False
+    assert ExpertInput("squat-pick:takeover", g1).takeover is True
+    with pytest.raises(InputError, match="only mode is 'takeover'"):
+        ExpertInput("squat-pick:later", g1)
+    with pytest.raises(InputError, match="unknown task"):
+        ExpertInput("juggle:takeover", g1)

@@ -1,7 +1,9 @@
 """π_auto's task loop end to end, small: three expert demonstrations collected unattended
 (`homie-policy collect`), a short training run, one evaluation episode (`homie-policy
-eval`) on a layout the demonstrations never had. Every process is the real one; the
-figures that matter (success rates) come from the full-size runs in docs/pi-auto.md."""
+eval`) on a layout the demonstrations never had, and one episode of a DAgger round (the
+policy drives, the expert takes over, what it drives is recorded as an intervention). Every
+process is the real one; the figures that matter (success rates) come from the full-size
+runs in docs/pi-auto.md."""
 
 from __future__ import annotations
 
@@ -26,6 +28,11 @@ def episode_rows(dataset):
     return rows
 
 
+def intervention_rows(dataset):
+    return [row for f in sorted((dataset / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+            for row in pq.read_table(f).to_pylist()]
+
+
 def test_collect_train_and_evaluate_a_task_scene(tmp_path):
     data, ckpt = tmp_path / "demos", tmp_path / "pi_auto"
     collect = Proc([console_script("homie-policy"), "collect", "--task", "pick-place", "--episodes", "3",
@@ -33,10 +40,11 @@ def test_collect_train_and_evaluate_a_task_scene(tmp_path):
                     "--json", str(tmp_path / "collect.json")], tmp_path / "collect.log")
     assert collect.wait(timeout=420) == 0, collect.output()
     got = json.loads((tmp_path / "collect.json").read_text())
-    assert got["episodes"] == 3 and got["saved_episodes"] == 3, got
+    # (on a loaded machine a camera frame missing for long enough cuts an episode in two: both parts are kept)
+    assert got["episodes"] == 3 and got["saved_episodes"] >= 3, got
     # the recorder stored the simulator's verdict and layout with each episode
     rows = episode_rows(data)
-    assert sorted(seed for _, seed in rows.values()) == [1000, 1001, 1002]
+    assert {seed for _, seed in rows.values()} == {1000, 1001, 1002} and len(rows) == got["saved_episodes"]
     by_seed = {e["seed"]: e["success"] for e in got["episodes_detail"]}
     assert {seed: bool(ok) for ok, seed in rows.values()} == by_seed
     successes = sum(by_seed.values())
@@ -64,3 +72,17 @@ def test_collect_train_and_evaluate_a_task_scene(tmp_path):
         with av.open(episode["video"]) as v:
             assert sum(1 for _ in v.decode(video=0)) > 50  # about 15 s at the camera's 15 fps
     assert plot.stat().st_size > 10_000
+
+    # a DAgger round: the policy lays out seed 6000 and drives it; 2 s after the robot began to
+    # follow it the expert takes over, and only what the expert drove is recorded
+    round_data = tmp_path / "round"
+    dagger = Proc([console_script("homie-policy"), "collect", "--task", "pick-place", "--episodes", "1",
+                   "--seed", "6000", "--policy", str(ckpt), "--takeover", "2-2", "--out", str(round_data),
+                   "--port", str(free_port()), "--json", str(tmp_path / "round.json")], tmp_path / "round.log")
+    assert dagger.wait(timeout=300) == 0, dagger.output()
+    got = json.loads((tmp_path / "round.json").read_text())
+    assert got["episodes_detail"][0]["round"] == "took over at 2.0 s", got
+    rows = intervention_rows(round_data)
+    assert got["saved_episodes"] == len(rows) >= 1, got
+    assert all(r["homie/intervention"] == 1 and r["homie/seed"] == 6000 for r in rows), rows
+    assert rows[0]["homie/policy_clock_s"] > 1.5, rows  # the policy's clock when the expert's first frame came

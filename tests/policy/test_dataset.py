@@ -151,3 +151,18 @@ def test_the_collector_reads_the_verdicts_the_recorder_stored_seed_zero_included
         w.append(e)
     assert stored_verdicts(tmp_path) == {0: True, 1: False}
     assert stored_verdicts(tmp_path, since=1) == {1: False}
+
+
+def test_an_intervention_trains_on_the_clock_of_the_policy_it_took_over_from(tmp_path):
+    """A DAgger round's episode stores the policy's clock at its first frame; training reads its
+    frames' times as that clock going on, an ordinary episode's from 0."""
+    from homie_policy.auto.data import load_demos
+
+    w = LeRobotWriter(tmp_path, SPEC)
+    own, taken = episode(4, 0), episode(3, 1)
+    taken.intervention, taken.policy_clock_s = True, 7.25
+    w.append(own), w.append(taken)
+    rows = [pq.read_table(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet").to_pylist()[0] for i in range(2)]
+    assert [(r["homie/intervention"], r["homie/policy_clock_s"]) for r in rows] == [(0, -1.0), (1, 7.25)]
+    demos = load_demos(tmp_path, (32, 24))
+    np.testing.assert_allclose(demos.time, [0.0, 0.1, 0.2, 0.3, 7.25, 7.35, 7.45], atol=1e-5)

@@ -199,11 +199,18 @@ def test_an_operator_taking_over_from_a_policy_records_an_intervention(tmp_path,
         policy = cockpit(port, tmp_path / "policy.log", "--input", "script",
                          str(script(tmp_path, states.arm_pose(), "a", seconds=60)), "--auto", "--source-id", "41")
         assert states.wait_for(lambda s: s.lease_auto and s.mode == "auto", timeout=20), policy.output()
+        t_auto = time.monotonic()
+        time.sleep(scaled(1.0))
+        followed = time.monotonic() - t_auto  # at least this long the robot followed the policy
         drive(port, tmp_path, states, "b")  # takes the robot from the policy, drives it to b
         assert rec.wait(timeout=20) == 0, rec.output()
         policy.stop()
         rows = [pq.read_table(p).to_pylist()[0] for p in sorted((out / "meta/episodes").glob("chunk-*/file-*.parquet"))]
         assert [row["homie/intervention"] for row in rows] == [0, 1], rows
+        # the intervention carries the policy's clock at its first frame, taken after the takeover
+        # (the recorder may see the policy begin a few of its 10 Hz ticks after this test did)
+        assert rows[0]["homie/policy_clock_s"] == -1.0
+        assert rows[1]["homie/policy_clock_s"] > followed - 0.5, rows[1]
         assert json.loads(report.read_text())["interventions"] == 1
         assert "an intervention (taken over from a policy)" in rec.output()
     finally:

@@ -56,3 +56,48 @@ def test_the_expert_squats_picks_the_can_off_the_stool_and_stands_up_with_it(g1,
     assert plan.failed is None and plan.phase == "hold"
     can_z = [p[2] for p in seen.bodies["can"]]
     assert max(can_z) - can_z[0] > 0.2
+
+
+class TakenOver:
+    """A driver that goes astray, then the expert taking the robot over at `at` s from what
+    the driver commanded last (a DAgger round, in-process)."""
+
+    def __init__(self, g1, world, first, at: float, task) -> None:
+        self.g1, self.world, self.first, self.at, self.task = g1, world, first, at, task
+        self.last = self.taken = None  # the last command before the takeover, the expert's first after it
+        self.plan = None
+
+    def read(self, t: float):
+        if t < self.at:
+            self.last = self.first.read(t)
+            return self.last
+        if self.plan is None:
+            self.plan = ExpertPlan(self.task, self.g1, lambda: self.world.data.qpos.copy(), variation(7),
+                                   model=self.world.model, takeover=self.last)
+            self.taken = self.plan.read(t - self.at)
+            return self.taken
+        return self.plan.read(t - self.at)
+
+
+def test_an_expert_taking_over_plans_from_what_was_commanded_and_finishes_the_task(g1, legs):
+    """The first driver raises the hand and squats, then stops driving as a policy that lost its
+    way would; the expert takes over from its last command (no settling, no jump to the rest pose
+    or to standing) and picks the can from there."""
+    seed = 1001
+    world = SharedWorld(g1, SQUAT_PICK.scene, ["g1a"], harness=False, task=SQUAT_PICK, seed=seed)
+    legs.reset()
+    astray = ExpertPlan(SQUAT_PICK, g1, lambda: world.data.qpos.copy(), variation(seed), model=world.model)
+    astray.phases = tuple(p for p in astray.phases if p.name in ("settle", "hand up", "squat"))
+    astray._ends = np.cumsum([p.duration / astray.v.speed for p in astray.phases])
+    at = astray.duration - 0.1
+    driver = TakenOver(g1, world, astray, at, SQUAT_PICK)
+    seen = rehearse(world, {"g1a": driver}, at + 18.0, legs={"g1a": legs}, track=("can",))
+    plan, before, after = driver.plan, driver.last, driver.taken
+    assert plan is not None and "settle" not in [p.name for p in plan.phases]
+    assert before.loco[3] < 0.5  # it was squatting
+    np.testing.assert_allclose(after.arms, before.arms, atol=1e-3)  # from the last command, not the rest pose
+    assert after.loco[3] == pytest.approx(before.loco[3], abs=1e-3)
+    status = world.task_status()
+    can_z = [p[2] for p in seen.bodies["can"]]
+    assert status.success, (status.detail, plan.failed)
+    assert max(can_z) - can_z[0] > 0.2

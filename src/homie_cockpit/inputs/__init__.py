@@ -58,7 +58,7 @@ def _expert(arg: str | None, profile: RobotProfile) -> InputDevice:
     from homie_cockpit.inputs.expert import ExpertInput
 
     if not arg:
-        raise InputError("--input expert needs a TASK (pick-place or squat-pick)")
+        raise InputError("--input expert needs a TASK (pick-place or squat-pick; TASK:takeover to take the robot over)")
     return ExpertInput(arg, profile)
 
 

@@ -7,6 +7,12 @@ the scene is in when the cockpit starts driving (`--reset-scene SEED` starts a f
 with the variation drawn from that episode's seed, and ends when its phases are over: the
 cockpit then releases the lease, the recorder closes the episode, and a collector
 (`homie-policy collect`) starts the next cockpit.
+
+`--input expert TASK:takeover` is the expert as the operator of a DAgger round: it takes the
+robot over from whoever drives it (a policy that went astray), so it plans from what the
+robot applies now (its arm targets and C_t, from the robot's state), not from the rest pose,
+skips the settling at the start, and finishes the task from wherever the robot and the can
+are. What it drives from there is recorded as an intervention.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import zenoh
 
 from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
-from homie_common.state import SimTask, unpack_sim_state, unpack_sim_task
+from homie_common.state import RobotState, SimTask, unpack_sim_state, unpack_sim_task
 from homie_drive.frame import InputError, TeleopFrame
 
 log = logging.getLogger("homie.cockpit")
@@ -33,14 +39,21 @@ class ExpertInput:
     def __init__(self, task: str, profile: RobotProfile) -> None:
         from homie_sim.tasks import get_task
 
+        task, sep, mode = task.partition(":")
+        if sep and mode != "takeover":
+            raise InputError(f"--input expert {task}:{mode}: the only mode is 'takeover'")
         try:
             self.task = get_task(task)
         except ValueError as exc:
             raise InputError(str(exc)) from None
         self.profile = profile
+        self.takeover = bool(sep)
         self._lock = threading.Lock()
         self._latest: tuple[float, np.ndarray, SimTask | None] | None = None
+        self._robot_state: RobotState | None = None  # read for a takeover: what the robot applies now
         self._sub = None
+        self._state_sub = None
+        self._model = None  # the scene's model, compiled when attached
         self.plan = None
         self.episode: SimTask | None = None
         self._frame: TeleopFrame | None = None  # the plan's newest frame, from its thread
@@ -51,7 +64,23 @@ class ExpertInput:
 
     def attach(self, session: zenoh.Session, robot: str) -> None:
         """Listen to the robot's sim state (the cockpit calls this once its session is open)."""
+        from homie_sim.scene import build_spec
+        from homie_sim.tasks import ROBOT
+
+        # compiled now, before the cockpit takes the lease: it takes a second or two, and a
+        # holder that sends nothing for one loses the lease again
+        self._model = build_spec(self.profile, self.task.scene, [ROBOT]).compile()
         self._sub = session.declare_subscriber(RobotKeys(robot).sim_state, self._on_sim)
+        if self.takeover:
+            self._state_sub = session.declare_subscriber(RobotKeys(robot).state, self._on_state)
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        try:
+            state = RobotState.from_bytes(sample.payload.to_bytes())
+        except (ValueError, KeyError, TypeError):
+            return
+        with self._lock:
+            self._robot_state = state
 
     def _on_sim(self, sample: zenoh.Sample) -> None:
         raw = sample.payload.to_bytes()
@@ -87,9 +116,23 @@ class ExpertInput:
             raise InputError(f"the robot runs {'no task' if task is None else 'task ' + task.name}, not {self.task.name}")
         self.episode = task
         variation = Variation.draw(np.random.default_rng([task.seed, 0xE4]))
-        self.plan = ExpertPlan(self.task, self.profile, self.qpos, variation)
-        log.info("expert: %s episode %d, seed %d, %.1f s (%s)", task.name, task.episode, task.seed,
-                 self.plan.duration, variation)
+        self.plan = ExpertPlan(self.task, self.profile, self.qpos, variation, model=self._model,
+                               takeover=self._applied() if self.takeover else None)
+        log.info("expert: %s episode %d, seed %d, %.1f s%s (%s)", task.name, task.episode, task.seed,
+                 self.plan.duration, ", taking over" if self.takeover else "", variation)
+
+    def _applied(self) -> TeleopFrame:
+        """The robot's arm targets and C_t as its state says it applies them now."""
+        deadline = time.monotonic() + WAIT_FOR_SCENE_S
+        while True:
+            with self._lock:
+                st = self._robot_state
+            if st is not None and len(st.q_target) == len(self.profile.joint_names):
+                return TeleopFrame(arms=np.asarray(st.q_target, dtype=float)[self.profile.arm_idx],
+                                   loco=np.asarray(st.loco, dtype=float))
+            if time.monotonic() > deadline:
+                raise InputError(f"no robot state within {WAIT_FOR_SCENE_S:g} s to take over from")
+            time.sleep(0.01)
 
     def read(self, t: float) -> TeleopFrame | None:
         """The newest planned frame. The plan is followed on a thread of its own: a phase that
@@ -128,6 +171,7 @@ class ExpertInput:
         self._stop.set()
         if self._worker is not None:
             self._worker.join(5.0)
-        if self._sub is not None:
-            self._sub.undeclare()
-            self._sub = None
+        for sub in (self._sub, self._state_sub):
+            if sub is not None:
+                sub.undeclare()
+        self._sub = self._state_sub = None

@@ -6,6 +6,11 @@ actions of its episode, padded with the last one and masked. Episodes a task sce
 failed (`homie/success` 0 in the episode table) are left out unless asked for: a policy
 should not learn how the expert dropped the can.
 
+An intervention (an operator took the robot over from a policy, a DAgger round) names the
+policy's clock at its first frame (`homie/policy_clock_s`): its frames' times continue that
+clock, the one a clocked policy (model.py) reads when it finds itself where the operator
+took over.
+
 An episode of a simulated task scene also names its seed (`homie/seed`), and the seed says
 where the scene laid its props out (`homie_sim.tasks.layout`): each frame then carries that
 layout as an auxiliary training target (`DemoArrays.layout`), which the policy never reads.
@@ -31,7 +36,7 @@ class DemoArrays:
     state: np.ndarray  # [N, S] float32
     action: np.ndarray  # [N, A] float32
     episode: np.ndarray  # [N] int64
-    time: np.ndarray  # [N] float32, s since the episode began (its row's timestamp)
+    time: np.ndarray  # [N] float32, s since the episode began (its row's timestamp; an intervention's: the policy's clock)
     state_names: list[str]
     action_names: list[str]
     fps: int
@@ -88,6 +93,12 @@ def episode_layouts(root: Path) -> dict[int, np.ndarray]:
     return out
 
 
+def clock_offsets(root: Path) -> dict[int, float]:
+    """episode index -> the policy's clock at its first frame, for the interventions that name it."""
+    return {row["episode_index"]: float(row["homie/policy_clock_s"]) for row in episode_rows(root)
+            if row.get("homie/intervention") == 1 and (row.get("homie/policy_clock_s") or -1.0) >= 0}
+
+
 def episode_verdicts(root: Path) -> dict[int, int]:
     """episode index -> 1 (success), 0 (failed) or -1 (no task judged it), from meta/episodes."""
     return {row["episode_index"]: int(row.get("homie/success", -1)) for row in episode_rows(root)}
@@ -104,6 +115,7 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
     verdicts, layouts = episode_verdicts(root), episode_layouts(root) if with_layout else {}
+    offsets = clock_offsets(root)
     images, state, action, episode, times, where = [], [], [], [], [], []
     for ep in range(info["total_episodes"]):
         if verdicts.get(ep, -1) == 0 and not include_failed:
@@ -114,7 +126,7 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         state.append(np.asarray(table["observation.state"], dtype=np.float32))
         action.append(np.asarray(table["action"], dtype=np.float32))
         episode.append(np.full(n, ep))
-        times.append(np.asarray(table["timestamp"], dtype=np.float32).reshape(n))
+        times.append(np.asarray(table["timestamp"], dtype=np.float32).reshape(n) + np.float32(offsets.get(ep, 0.0)))
         where.append(np.repeat(layouts[ep][None], n, axis=0) if ep in layouts else None)
         images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
     if not state:

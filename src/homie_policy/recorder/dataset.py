@@ -92,6 +92,9 @@ class Episode:
     success: bool | None = None  # a task scene's verdict when the episode ended (None: no task)
     seed: int | None = None  # the task scene's layout
     intervention: bool = False  # an operator took the robot over from a policy to record it (DAgger rounds)
+    # For an intervention: how long the robot had followed the policy when this episode's first frame
+    # was taken, so a clocked policy (model.py) trains on the clock it will read at that moment.
+    policy_clock_s: float | None = None
 
     @property
     def length(self) -> int:
@@ -178,6 +181,7 @@ class LeRobotWriter:
         # Every episode row of one dataset has the same columns: a folder recorded before the
         # column existed is extended without it.
         self.has_intervention_column = not self.episodes or "homie/intervention" in self.episodes[0]
+        self.has_policy_clock_column = not self.episodes or "homie/policy_clock_s" in self.episodes[0]
         self.removed_orphans = self._remove_orphans()
         self._write_summary()
 
@@ -236,6 +240,8 @@ class LeRobotWriter:
                      "homie/seed": -1 if episode.seed is None else int(episode.seed)}
         if self.has_intervention_column:
             row["homie/intervention"] = int(episode.intervention)  # 1: an operator took over from a policy
+        if self.has_policy_clock_column:  # -1: not an intervention, or the policy's start was not seen
+            row["homie/policy_clock_s"] = -1.0 if episode.policy_clock_s is None else float(episode.policy_clock_s)
         loc = _locate(idx)
         row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})

@@ -17,6 +17,7 @@ from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
 from homie_policy.recorder.episodes import SegmentConfig, Segmenter, TaskEpisodes
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestCommands, LatestStates, LatestTask
+from homie_policy.recorder.takeover import TakeoverWatch
 from homie_common.video import VideoReceiver
 
 log = logging.getLogger("homie.record")
@@ -81,10 +82,7 @@ class Recorder:
         self.segmenter = Segmenter(cfg.segment, cfg.task, 1.0 / cfg.fps)
         self.stats = RecorderStats()
         self._stretch: dict | None = None  # the driving stretch in progress: its start, ticks, frames, skip reasons
-        # Who held the lease at the last state, and when a non-autonomous source last took it from
-        # an autonomous one: the episode that starts after that takeover is an intervention.
-        self._holder: tuple[int | None, bool] = (None, False)
-        self._takeover_at: float | None = None
+        self.takeovers = TakeoverWatch()  # which episodes are interventions (DAgger rounds)
         self._next_report = 0.0
 
     def _snapshot(self, now: float) -> tuple[bool, tuple[dict, dict] | None]:
@@ -95,7 +93,7 @@ class Recorder:
         self.stats.robot_seen = True
         state = st.value
         self.frames.check(state)
-        self._follow_lease(now, state.lease_holder, state.lease_auto)
+        self.takeovers.follow(now, state.lease_holder, state.lease_auto, state.mode)
         driving = state.mode in self.cfg.segment.modes and state.lease_holder is not None
         if not driving:
             return False, None
@@ -138,15 +136,6 @@ class Recorder:
             self._save(last, self.task_episodes.current)
         return self.stats
 
-    def _follow_lease(self, now: float, holder: int | None, auto: bool) -> None:
-        before_holder, before_auto = self._holder
-        if holder is not None and holder != before_holder:
-            if before_auto and not auto:
-                self._takeover_at = now  # an operator took the robot from a policy
-            else:
-                self._takeover_at = None  # any other new holder starts afresh
-        self._holder = (holder, auto) if holder is not None else (None, before_auto)
-
     def _skipped(self, now: float, why: str) -> None:
         if self._stretch is not None:
             self._stretch["why"][why] = self._stretch["why"].get(why, 0) + 1
@@ -182,10 +171,9 @@ class Recorder:
         asked number of episodes is saved."""
         t0 = time.monotonic()
         task = self.task.of_episode(task_episode)  # a scene's verdict stays latched until its next reset
-        if self._takeover_at is not None and episode.times is not None and episode.times[0] >= self._takeover_at:
-            episode.intervention = True
-            self.stats.interventions += 1
-            self._takeover_at = None  # the next episode is the operator's own, unless it takes over again
+        if episode.times is not None:
+            episode.intervention, episode.policy_clock_s = self.takeovers.claim(float(episode.times[0]))
+            self.stats.interventions += episode.intervention
         if task is not None:
             episode.success, episode.seed = task.success, task.seed
             self.stats.successes += task.success

@@ -1,0 +1,45 @@
+"""Which episodes are interventions: the recorder's view of the lease, tick by tick."""
+
+from __future__ import annotations
+
+import pytest
+
+from homie_policy.recorder.takeover import TakeoverWatch
+
+POLICY, OPERATOR, OTHER = 901, 900, 5
+
+
+def feed(watch, ticks):
+    for now, holder, auto, mode in ticks:
+        watch.follow(now, holder, auto, mode)
+
+
+def test_an_intervention_is_claimed_once_and_names_how_long_the_policy_had_driven():
+    w = TakeoverWatch()
+    feed(w, [(0.0, POLICY, True, "engaging"), (1.0, POLICY, True, "auto"), (6.0, OPERATOR, False, "engaging")])
+    assert w.claim(5.0) == (False, None)  # an episode that began before the takeover is not one
+    intervention, clock = w.claim(7.0)
+    assert intervention and clock == pytest.approx(6.0)  # the robot followed the policy from t = 1
+    assert w.claim(20.0) == (False, None)  # the operator's next episode is its own
+
+
+def test_a_lapse_before_the_operator_drives_keeps_the_takeover():
+    w = TakeoverWatch()
+    feed(w, [(1.0, POLICY, True, "auto"), (6.0, OPERATOR, False, "engaging"), (7.0, None, False, "hold"),
+             (8.0, OPERATOR, False, "engaging")])
+    assert w.claim(9.0) == (True, pytest.approx(8.0))
+
+
+def test_any_other_new_holder_starts_afresh():
+    w = TakeoverWatch()
+    feed(w, [(1.0, POLICY, True, "auto"), (6.0, OPERATOR, False, "teleop"), (7.0, OTHER, False, "teleop")])
+    assert w.claim(8.0) == (False, None)
+    w = TakeoverWatch()
+    feed(w, [(1.0, OTHER, False, "teleop"), (2.0, OPERATOR, False, "teleop")])  # no policy was driving
+    assert w.claim(3.0) == (False, None)
+
+
+def test_without_seeing_the_policy_follow_it_is_an_intervention_without_a_clock():
+    w = TakeoverWatch()
+    feed(w, [(1.0, POLICY, True, "engaging"), (2.0, OPERATOR, False, "teleop")])  # the policy never got to drive
+    assert w.claim(3.0) == (True, None)
