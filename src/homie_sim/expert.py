@@ -72,7 +72,10 @@ def _min_jerk(tau: float) -> float:
 
 
 class ExpertPlan:
-    """One episode's demonstration, driven by the world's qpos (`qpos_source`) as it goes."""
+    """One episode's demonstration, driven by the world's qpos (`qpos_source`) as it goes.
+
+    `takeover`: the last command of whoever drove before (a policy in a DAgger round); the plan
+    then starts from its arms and height, without settling, instead of from the rest pose."""
 
     def __init__(self, task: TaskSpec, profile: RobotProfile, qpos_source: Callable[[], np.ndarray | None],
                  variation: Variation = Variation(), model: mujoco.MjModel | None = None,
