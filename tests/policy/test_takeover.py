@@ -43,3 +43,17 @@ def test_without_seeing_the_policy_follow_it_is_an_intervention_without_a_clock(
     w = TakeoverWatch()
     feed(w, [(1.0, POLICY, True, "engaging"), (2.0, OPERATOR, False, "teleop")])  # the policy never got to drive
     assert w.claim(3.0) == (True, None)
+
+
+def test_a_round_draws_its_takeover_per_seed_within_the_span_asked_for():
+    import argparse
+
+    from homie_policy.collect import seconds_range, takeover_after
+
+    assert seconds_range("3-14") == (3.0, 14.0) and seconds_range("2-2") == (2.0, 2.0)
+    for bad in ("14-3", "3", "a-b", "-1-2"):
+        with pytest.raises(argparse.ArgumentTypeError, match="A-B"):
+            seconds_range(bad)
+    times = [takeover_after(seed, (3.0, 14.0)) for seed in range(2000, 2050)]
+    assert all(3.0 <= t <= 14.0 for t in times) and len(set(times)) == 50
+    assert takeover_after(2001, (3.0, 14.0)) == times[1]  # the same seed takes over at the same moment
