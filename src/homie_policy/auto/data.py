@@ -96,7 +96,8 @@ def episode_layouts(root: Path) -> dict[int, np.ndarray]:
 def clock_offsets(root: Path) -> dict[int, float]:
     """episode index -> the policy's clock at its first frame, for the interventions that name it."""
     return {row["episode_index"]: float(row["homie/policy_clock_s"]) for row in episode_rows(root)
-            if row.get("homie/intervention") == 1 and (row.get("homie/policy_clock_s") or -1.0) >= 0}
+            if row.get("homie/intervention") == 1 and row.get("homie/policy_clock_s") is not None
+            and row["homie/policy_clock_s"] >= 0}
 
 
 def episode_verdicts(root: Path) -> dict[int, int]:
