@@ -60,6 +60,10 @@ class TrainConfig:
         unit="s"))
     time_jitter_s: float = field(default=0.5, metadata=opt(
         "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
+    # A DAgger round fine-tunes the policy that drove it on the demonstrations plus its interventions.
+    init: str | None = field(default=None, metadata=opt(
+        "start from this checkpoint: its weights, its model (image size, chunk, keypoints, clock) and its "
+        "normalization; the model options above are then the checkpoint's", metavar="CKPT"))
 
     def __post_init__(self) -> None:
         if not (16 <= self.image_width <= 640 and 16 <= self.image_height <= 480):
@@ -87,16 +91,26 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    demos: DemoArrays = load_demos(dataset, (cfg.image_width, cfg.image_height), cfg.include_failed, with_layout=cfg.layout_aux > 0)
-    targets, mask = demos.chunks(cfg.chunk)
+    start = _initial(cfg)
+    size = (start[0].cfg.width, start[0].cfg.height) if start else (cfg.image_width, cfg.image_height)
+    demos: DemoArrays = load_demos(dataset, size, cfg.include_failed,
+                                   with_layout=cfg.layout_aux > 0 or bool(start and start[0].cfg.aux_dim))
     aux = demos.layout
-    pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
-                        width=demos.images.shape[2], height=demos.images.shape[1], keypoints=cfg.keypoints,
-                        time_input=cfg.time_input, aux_dim=0 if aux is None else aux.shape[1])
-    model = ChunkPolicy(pcfg).to(cfg.device)
-    s_mean, s_std = _stats(demos.state)
-    a_mean, a_std = _stats(demos.action)
-    model.set_normalization(s_mean, s_std, a_mean, a_std)
+    if start:
+        model, ckpt = start
+        pcfg = model.cfg
+        _check_features(ckpt, demos)
+        a_mean, a_std = model.action_mean.cpu().numpy(), model.action_std.cpu().numpy()
+    else:
+        pcfg = PolicyConfig(state_dim=demos.state.shape[1], action_dim=demos.action.shape[1], chunk=cfg.chunk,
+                            width=demos.images.shape[2], height=demos.images.shape[1], keypoints=cfg.keypoints,
+                            time_input=cfg.time_input, aux_dim=0 if aux is None else aux.shape[1])
+        model = ChunkPolicy(pcfg)
+        s_mean, s_std = _stats(demos.state)
+        a_mean, a_std = _stats(demos.action)
+        model.set_normalization(s_mean, s_std, a_mean, a_std)
+    model = model.to(cfg.device).train()
+    targets, mask = demos.chunks(pcfg.chunk)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     dev = cfg.device
     images, state = torch.from_numpy(demos.images).to(dev), torch.from_numpy(demos.state).to(dev)
@@ -116,6 +130,8 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     meta = {"config": pcfg.to_dict(), "state_names": demos.state_names, "action_names": demos.action_names,
             "fps": demos.fps, "camera_key": demos.camera_key, "train": asdict(cfg), "frames": int(len(state)),
             "episodes": int(len(np.unique(demos.episode)))}
+    if cfg.init:
+        meta["init"] = str(cfg.init)
     with bar:
         task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
         for step in range(1, cfg.steps + 1):
@@ -141,6 +157,22 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     (out / "train.json").write_text(json.dumps(summary, indent=2))
     _plot(rows, out / "loss.png")
     return summary
+
+
+def _initial(cfg: TrainConfig) -> tuple[ChunkPolicy, dict] | None:
+    """The checkpoint to fine-tune (`--init`), or None to start from fresh weights."""
+    if not cfg.init:
+        return None
+    return load_policy(Path(cfg.init))
+
+
+def _check_features(ckpt: dict, demos: DemoArrays) -> None:
+    """A fine-tune reads and writes the joints its checkpoint was trained on, in the same order."""
+    for what, have in (("state", demos.state_names), ("action", demos.action_names)):
+        want = list(ckpt.get(f"{what}_names", []))
+        if want != list(have):
+            raise ValueError(f"--init checkpoint's {what} is {len(want)} named values, the dataset's "
+                             f"{len(have)}, not the same joints: train from fresh weights instead")
 
 
 def _save(out: Path, model: ChunkPolicy, meta: dict, rows: list) -> None:

@@ -1,0 +1,53 @@
+"""homie-train-auto's fine-tune (`--init`): a DAgger round trains on from the checkpoint that
+drove it, with that checkpoint's model and normalization, and refuses data of other joints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from homie_policy.auto.train import TrainConfig, load_policy, train
+from homie_policy.recorder.dataset import DatasetSpec, Episode, LeRobotWriter
+
+STATE, ACTION = ["a", "b"], ["x", "y", "z"]
+
+def dataset(root, state=STATE, episodes=3, n=20):
+    spec = DatasetSpec(10, "unitree_g1", {"observation.state": state, "action": ACTION},
+                       {"observation.images.head": (48, 64)})
+    w = LeRobotWriter(root, spec)
+    for k in range(episodes):
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        frames = [np.full((48, 64, 3), 20 + 10 * i, np.uint8) for i in range(n)]
+        w.append(Episode("pick", {"observation.state": np.hstack([t, t * (k + 1)] + [t] * (len(state) - 2)),
+                                  "action": np.hstack([2 * t, -t, t * (k + 1)])}, {"observation.images.head": frames}))
+    return root
+
+def small(**kw):
+    return TrainConfig(steps=60, batch=8, threads=1, image_width=32, image_height=24, keypoints=4, save_every=1000, **kw)
+
+def test_a_fine_tune_starts_from_the_checkpoint_and_keeps_its_model_and_normalization(tmp_path):
+    data = dataset(tmp_path / "demos")
+    fresh = train(data, tmp_path / "fresh", small(), progress=False)
+    base, _ = load_policy(tmp_path / "fresh")
+    more = dataset(tmp_path / "more", episodes=4)  # other statistics than the first data
+    # the model options given are the checkpoint's now: a fine-tune cannot change the image size
+    tuned = train(more, tmp_path / "tuned", TrainConfig(steps=60, batch=8, threads=1, image_width=64, image_height=48,
+                                                        keypoints=0, init=str(tmp_path / "fresh")), progress=False)
+    model, ckpt = load_policy(tmp_path / "tuned")
+    assert model.cfg == base.cfg and (model.cfg.width, model.cfg.keypoints) == (32, 4)
+    for name in ("state_mean", "state_std", "action_mean", "action_std"):
+        torch.testing.assert_close(getattr(model, name), getattr(base, name))
+    assert ckpt["init"] == str(tmp_path / "fresh") and ckpt["episodes"] == 4
+    assert tuned["first_loss"] < 0.7 * fresh["first_loss"]  # trained weights, not fresh ones
+    changed = max((a - b).abs().max().item() for a, b in zip(model.state_dict().values(), base.state_dict().values()))
+    assert changed > 0  # and it did train on
+
+def test_a_fine_tune_on_other_joints_is_refused_by_name(tmp_path):
+    train(dataset(tmp_path / "demos"), tmp_path / "fresh", small(), progress=False)
+    other = dataset(tmp_path / "other", state=["a", "b", "c"])
+    with pytest.raises(ValueError, match="state is 2 named values, the dataset's 3"):
+        train(other, tmp_path / "tuned", small(init=str(tmp_path / "fresh")), progress=False)
+    with pytest.raises(ValueError, match="no such file"):
+        train(other, tmp_path / "tuned", small(init=str(tmp_path / "none")), progress=False)
+    assert not (tmp_path / "tuned" / "policy.pt").exists()
