@@ -27,6 +27,7 @@ from homie_common.state import SimTask, unpack_sim_task
 
 BIN = Path(sys.executable).parent
 ROBOT = "g1a"
+STOP_S = 20.0  # how long the stack's processes together get to stop once interrupted; then they are killed
 
 
 def _die_with_parent() -> None:
@@ -139,9 +140,10 @@ class SimStack:
         for p in reversed(self.procs):  # the recorder gets SIGINT first: it writes the episode it holds
             if p.poll() is None:
                 p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + STOP_S  # one deadline for all: they stop side by side, not in turn
         for p in self.procs:
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()

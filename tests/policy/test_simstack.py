@@ -54,3 +54,40 @@ def test_a_killed_stack_takes_its_processes_with_it(tmp_path):
     parent.kill()
     parent.wait(timeout=scaled(10))
     assert gone(child, 5)
+
+
+class Stubborn:
+    """A child that ignores SIGINT: each wait spends its whole timeout on the fake clock, then times out."""
+
+    def __init__(self, clock: list[float]) -> None:
+        self.clock, self.waits, self.killed, self.signals = clock, [], False, []
+
+    def poll(self):
+        return -9 if self.killed else None
+
+    def send_signal(self, sig) -> None:
+        self.signals.append(sig)
+
+    def wait(self, timeout=None):
+        if self.killed:
+            return -9
+        self.waits.append(timeout)
+        self.clock[0] += timeout
+        raise subprocess.TimeoutExpired("stubborn", timeout)
+
+    def kill(self) -> None:
+        self.killed = True
+
+
+def test_children_that_ignore_the_interrupt_share_one_deadline_then_are_killed(tmp_path, monkeypatch):
+    from homie_policy import simstack
+
+    clock = [100.0]
+    monkeypatch.setattr(simstack.time, "monotonic", lambda: clock[0])
+    stack = simstack.SimStack("pick-place", tmp_path, 0)
+    stack.procs = [Stubborn(clock) for _ in range(3)]
+    children = list(stack.procs)
+    stack.close()
+    assert all(c.signals == [signal.SIGINT] and c.killed for c in children)
+    assert [c.waits[0] for c in children] == [simstack.STOP_S, 0.0, 0.0]  # not 20 s each in turn
+    assert clock[0] - 100.0 == simstack.STOP_S and stack.procs == []
