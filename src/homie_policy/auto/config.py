@@ -23,3 +23,7 @@ class PolicyDriveConfig(DriveConfig):
     lease_wait_s: float = field(default=10.0, metadata=opt(
         "how long to wait for the robot, 0 = until Ctrl-C", flag="--lease-wait", unit="s"))
     auto: bool = True  # SOURCE_AUTO on every packet: an operator may take over
+    # A script's clock: the policy keeps its own (driver.py: from when the robot follows it), so
+    # these are not its options.
+    start_at: float | None = None
+    clock: str = "wall"
