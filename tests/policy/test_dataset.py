@@ -166,3 +166,28 @@ def test_an_intervention_trains_on_the_clock_of_the_policy_it_took_over_from(tmp
     assert [(r["homie/intervention"], r["homie/policy_clock_s"]) for r in rows] == [(0, -1.0), (1, 7.25)]
     demos = load_demos(tmp_path, (32, 24))
     np.testing.assert_allclose(demos.time, [0.0, 0.1, 0.2, 0.3, 7.25, 7.35, 7.45], atol=1e-5)
+
+
+def test_a_folder_recorded_before_the_newer_columns_gets_them_when_a_dagger_round_extends_it(tmp_path):
+    """Extending demonstrations recorded before homie/intervention and homie/policy_clock_s existed:
+    the old rows get them ("not one"), in the same place as a new row's, so every row has one schema
+    and the round's interventions keep the policy's clock."""
+    from homie_policy.auto.data import load_demos
+
+    w = LeRobotWriter(tmp_path, SPEC)
+    w.append(episode(4, 0)), w.append(episode(2, 1))
+    for i in range(2):  # as a recorder of before those columns wrote them
+        path = tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet"
+        t = pq.read_table(path)
+        pq.write_table(t.drop_columns(["homie/intervention", "homie/policy_clock_s"]), path)
+    again = LeRobotWriter(tmp_path, SPEC)
+    assert again.upgraded == [0, 1]
+    taken = episode(3, 2)
+    taken.intervention, taken.policy_clock_s = True, 5.5
+    assert again.append(taken) == 2
+    schemas = [pq.read_schema(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet") for i in range(3)]
+    assert all(s.equals(schemas[2]) for s in schemas)
+    rows = [pq.read_table(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet").to_pylist()[0] for i in range(3)]
+    assert [(r["homie/intervention"], r["homie/policy_clock_s"]) for r in rows] == [(0, -1.0), (0, -1.0), (1, 5.5)]
+    np.testing.assert_allclose(load_demos(tmp_path, (32, 24)).time[-3:], [5.5, 5.6, 5.7], atol=1e-5)
+    assert LeRobotWriter(tmp_path, SPEC).upgraded == []  # once is enough

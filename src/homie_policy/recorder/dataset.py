@@ -37,6 +37,8 @@ CHUNK_SIZE = 1000
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+# Episode columns added after the first recordings, with what an older episode gets when its folder is extended
+LATER_COLUMNS = {"homie/intervention": 0, "homie/policy_clock_s": -1.0}
 INDEX_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -178,11 +180,8 @@ class LeRobotWriter:
             self._check_compatible(json.loads(info_path.read_text()))
         self.root.mkdir(parents=True, exist_ok=True)
         self.episodes = self._load_episode_rows()
-        # Every episode row of one dataset has the same columns: a folder recorded before the
-        # column existed is extended without it.
-        self.has_intervention_column = not self.episodes or "homie/intervention" in self.episodes[0]
-        self.has_policy_clock_column = not self.episodes or "homie/policy_clock_s" in self.episodes[0]
         self.removed_orphans = self._remove_orphans()
+        self.upgraded = self._upgrade_rows()
         self._write_summary()
 
     # ---- opening ------------------------------------------------------------------------
@@ -219,6 +218,33 @@ class LeRobotWriter:
                     removed.append(str(path.relative_to(self.root)))
         return removed
 
+    def _upgrade_rows(self) -> list[int]:
+        """Episodes recorded before one of homie's later columns existed get it, with the value that
+        means "not one": every row of a dataset has the same columns, and a DAgger round recorded
+        into an older folder keeps what its interventions need (the policy's clock). Row by row,
+        each file replaced whole, so an interrupted upgrade is finished on the next open."""
+        upgraded = []
+        for i, row in enumerate(self.episodes):
+            if all(k in row for k in LATER_COLUMNS):
+                continue
+            new: dict = {}
+            for k, v in row.items():
+                if k not in LATER_COLUMNS:
+                    new[k] = v
+                if k == "homie/seed":  # where a new row has them
+                    new.update({c: row.get(c, default) for c, default in LATER_COLUMNS.items()})
+            self._write_row(new)
+            self.episodes[i] = new
+            upgraded.append(row["episode_index"])
+        return upgraded
+
+    def _write_row(self, row: dict) -> None:
+        path = self.spec_path(EPISODES_PATH, row["episode_index"])
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pylist([row]), sink)
+        _atomic_bytes(path, sink.getvalue().to_pybytes())
+
     def spec_path(self, template: str, episode_index: int, video_key: str | None = None) -> Path:
         return self.root / template.format(video_key=video_key, **_locate(episode_index))
 
@@ -238,10 +264,9 @@ class LeRobotWriter:
                      # homie's own columns: the simulator's verdict (1, 0; -1 where no task ran) and layout
                      "homie/success": -1 if episode.success is None else int(episode.success),
                      "homie/seed": -1 if episode.seed is None else int(episode.seed)}
-        if self.has_intervention_column:
-            row["homie/intervention"] = int(episode.intervention)  # 1: an operator took over from a policy
-        if self.has_policy_clock_column:  # -1: not an intervention, or the policy's start was not seen
-            row["homie/policy_clock_s"] = -1.0 if episode.policy_clock_s is None else float(episode.policy_clock_s)
+        row["homie/intervention"] = int(episode.intervention)  # 1: an operator took over from a policy
+        # -1: not an intervention, or the policy's start was not seen
+        row["homie/policy_clock_s"] = -1.0 if episode.policy_clock_s is None else float(episode.policy_clock_s)
         loc = _locate(idx)
         row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})
@@ -259,11 +284,7 @@ class LeRobotWriter:
         for feature, fs in stats.items():
             for name, value in fs.items():
                 row[f"stats/{feature}/{name}"] = np.asarray(value, dtype=np.float64).tolist()
-        path = self.spec_path(EPISODES_PATH, idx)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        sink = pa.BufferOutputStream()
-        pq.write_table(pa.Table.from_pylist([row]), sink)
-        _atomic_bytes(path, sink.getvalue().to_pybytes())  # the commit point of the episode
+        self._write_row(row)  # the commit point of the episode
         self.episodes.append(row)
         self._write_summary()
         return idx

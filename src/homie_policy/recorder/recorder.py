@@ -13,7 +13,7 @@ from homie_cli.options import opt
 from homie_common.keys import RobotKeys
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop
-from homie_policy.recorder.dataset import DatasetSpec, LeRobotWriter
+from homie_policy.recorder.dataset import LATER_COLUMNS, DatasetSpec, LeRobotWriter
 from homie_policy.recorder.episodes import SegmentConfig, Segmenter, TaskEpisodes
 from homie_policy.recorder.frames import FrameBuilder
 from homie_policy.recorder.live import LatestCommands, LatestStates, LatestTask
@@ -74,6 +74,9 @@ class Recorder:
         if self.writer.removed_orphans:
             log.warning("removed %d files of an episode that was being written when the recorder stopped: %s",
                         len(self.writer.removed_orphans), ", ".join(self.writer.removed_orphans))
+        if self.writer.upgraded:
+            log.info("gave %d episodes recorded before them homie's newer columns (%s)", len(self.writer.upgraded),
+                     ", ".join(LATER_COLUMNS))
         self.states = LatestStates(session, keys)
         self.commands = LatestCommands(session, keys)
         self.task = LatestTask(session, keys)
