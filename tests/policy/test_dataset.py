@@ -191,3 +191,16 @@ def test_a_folder_recorded_before_the_newer_columns_gets_them_when_a_dagger_roun
     assert [(r["homie/intervention"], r["homie/policy_clock_s"]) for r in rows] == [(0, -1.0), (0, -1.0), (1, 5.5)]
     np.testing.assert_allclose(load_demos(tmp_path, (32, 24)).time[-3:], [5.5, 5.6, 5.7], atol=1e-5)
     assert LeRobotWriter(tmp_path, SPEC).upgraded == []  # once is enough
+
+
+def test_an_intervention_without_the_policys_clock_is_left_out_of_a_clocked_policys_training(tmp_path):
+    from homie_policy.auto.data import load_demos
+
+    w = LeRobotWriter(tmp_path, SPEC)
+    unseen, clocked = episode(3, 0), episode(2, 1)
+    unseen.intervention = True  # the recorder never saw the policy start: policy_clock_s -1
+    clocked.intervention, clocked.policy_clock_s = True, 4.0
+    w.append(episode(4, 2)), w.append(unseen), w.append(clocked)
+    assert list(np.unique(load_demos(tmp_path, (32, 24), clocked=True).episode)) == [0, 2]
+    np.testing.assert_allclose(load_demos(tmp_path, (32, 24), clocked=True).time[-2:], [4.0, 4.1], atol=1e-5)
+    assert list(np.unique(load_demos(tmp_path, (32, 24)).episode)) == [0, 1, 2]  # a policy without a clock needs none

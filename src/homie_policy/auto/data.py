@@ -9,7 +9,9 @@ should not learn how the expert dropped the can.
 An intervention (an operator took the robot over from a policy, a DAgger round) names the
 policy's clock at its first frame (`homie/policy_clock_s`): its frames' times continue that
 clock, the one a clocked policy (model.py) reads when it finds itself where the operator
-took over.
+took over. An intervention that does not name it (its policy's start was not seen) is left
+out of a clocked policy's training: on a clock from 0 it would teach the recovery as the
+task's beginning.
 
 An episode of a simulated task scene also names its seed (`homie/seed`), and the seed says
 where the scene laid its props out (`homie_sim.tasks.layout`): each frame then carries that
@@ -105,9 +107,17 @@ def episode_verdicts(root: Path) -> dict[int, int]:
     return {row["episode_index"]: int(row.get("homie/success", -1)) for row in episode_rows(root)}
 
 
+def unclocked_interventions(root: Path) -> set[int]:
+    """The interventions whose policy's clock is not known (-1, or recorded without the column)."""
+    offsets = clock_offsets(root)
+    return {row["episode_index"] for row in episode_rows(root)
+            if row.get("homie/intervention") == 1 and row["episode_index"] not in offsets}
+
+
 def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: bool = False,
-               with_layout: bool = False) -> DemoArrays:
-    """`size` is (width, height) of the model's input; `with_layout`: fill `DemoArrays.layout`."""
+               with_layout: bool = False, clocked: bool = False) -> DemoArrays:
+    """`size` is (width, height) of the model's input; `with_layout`: fill `DemoArrays.layout`;
+    `clocked`: for a policy that reads its clock (interventions without one are left out)."""
     root = Path(root)
     info = json.loads((root / "meta/info.json").read_text())
     feats = info["features"]
@@ -117,9 +127,10 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
     camera_key = cams[0]
     verdicts, layouts = episode_verdicts(root), episode_layouts(root) if with_layout else {}
     offsets = clock_offsets(root)
+    unclocked = unclocked_interventions(root) if clocked else set()
     images, state, action, episode, times, where = [], [], [], [], [], []
     for ep in range(info["total_episodes"]):
-        if verdicts.get(ep, -1) == 0 and not include_failed:
+        if (verdicts.get(ep, -1) == 0 and not include_failed) or ep in unclocked:
             continue
         loc = {"chunk_index": ep // info["chunks_size"], "file_index": ep % info["chunks_size"]}
         table = pq.read_table(root / info["data_path"].format(**loc)).to_pydict()

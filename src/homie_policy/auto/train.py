@@ -94,7 +94,8 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     start = _initial(cfg)
     size = (start[0].cfg.width, start[0].cfg.height) if start else (cfg.image_width, cfg.image_height)
     demos: DemoArrays = load_demos(dataset, size, cfg.include_failed,
-                                   with_layout=cfg.layout_aux > 0 or bool(start and start[0].cfg.aux_dim))
+                                   with_layout=cfg.layout_aux > 0 or bool(start and start[0].cfg.aux_dim),
+                                   clocked=start[0].cfg.time_input if start else cfg.time_input)
     aux = demos.layout
     if start:
         model, ckpt = start
