@@ -90,8 +90,14 @@ def summarize(task: str, checkpoint: Path, episodes: list[dict]) -> dict:
                                   "p90": float(np.percentile(times, 90)) if times else None},
             "failures": reasons,
             "inference": {"p99_ms_worst_episode": max((e.get("inference_ms_p99", 0.0) for e in episodes), default=None),
-                          "overruns": sum(e.get("inference_overruns", 0) for e in episodes)},
+                          "overruns": sum(e.get("inference_overruns", 0) for e in episodes),
+                          "image_age_ms_median_episode": _median([e["image_age_ms_p50"] for e in episodes
+                                                                  if "image_age_ms_p50" in e])},
             "episodes_detail": episodes}
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
 
 
 def plot(summary: dict, path: Path) -> None:
@@ -172,6 +178,7 @@ def run_episode(stack: SimStack, tape: CameraTape, args, seed: int) -> dict:
         loop = json.loads((stack.logs / f"policy-{seed}.json").read_text())
         result["inference_ms_p99"] = round(loop["inference_ms"]["p99"], 2)
         result["inference_overruns"] = loop["inference_overruns"]
+        result["image_age_ms_p50"] = round(loop["image_age_ms"]["p50"], 1)  # capture to inference
     except (OSError, ValueError, KeyError):
         pass  # the policy process died before writing its figures: the reason says so
     frames = tape.take()

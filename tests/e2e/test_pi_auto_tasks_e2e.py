@@ -68,6 +68,8 @@ def test_collect_train_and_evaluate_a_task_scene(tmp_path):
     episode = s["episodes_detail"][0]
     assert episode["seed"] == 5000 and episode["reason"]
     assert "exited" not in episode["reason"] and "never reset" not in episode["reason"], episode
+    # the camera frame's age at inference is measured (capture to inference), not assumed
+    assert 0 < episode["image_age_ms_p50"] == s["inference"]["image_age_ms_median_episode"] < 500, episode
     if not episode["success"]:  # a 40-step policy mostly fails: its head-camera video is kept
         with av.open(episode["video"]) as v:
             assert sum(1 for _ in v.decode(video=0)) > 50  # about 15 s at the camera's 15 fps

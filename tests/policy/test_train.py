@@ -51,3 +51,39 @@ def test_a_fine_tune_on_other_joints_is_refused_by_name(tmp_path):
     with pytest.raises(ValueError, match="no such file"):
         train(other, tmp_path / "tuned", small(init=str(tmp_path / "none")), progress=False)
     assert not (tmp_path / "tuned" / "policy.pt").exists()
+
+
+def copy_or_look(root, episodes=4, n=40):
+    """Demonstrations where the state says the action exactly and so does the image (its brightness):
+    a policy can copy its state or look; only looking survives a noisy state."""
+    spec = DatasetSpec(10, "unitree_g1", {"observation.state": STATE, "action": ACTION},
+                       {"observation.images.head": (48, 64)})
+    w = LeRobotWriter(root, spec)
+    rng = np.random.default_rng(1)
+    for _ in range(episodes):
+        a = rng.uniform(-1.0, 1.0, n)
+        frames = [np.full((48, 64, 3), int(128 + 100 * x), np.uint8) for x in a]
+        w.append(Episode("pick", {"observation.state": np.stack([a, a], 1), "action": np.stack([a, a, a], 1)},
+                         {"observation.images.head": frames}))
+    return root
+
+
+def state_gain(path, data):
+    from homie_policy.auto.data import load_demos
+
+    model, _ = load_policy(path)
+    d = load_demos(data, (model.cfg.width, model.cfg.height))
+    img, st, t = torch.from_numpy(d.images), torch.from_numpy(d.state), torch.from_numpy(d.time)
+    moved = st.clone()
+    moved[:, 0] += 0.2
+    return ((model.act(img, moved, t) - model.act(img, st, t))[:, 0, 0].mean() / 0.2).item()
+
+
+def test_noise_on_the_state_it_reads_makes_the_policy_look_instead_of_copying(tmp_path):
+    data = copy_or_look(tmp_path / "demos")
+    for name, noise in (("copies", 0.0), ("looks", 0.5)):
+        train(data, tmp_path / name, TrainConfig(steps=400, batch=16, threads=1, image_width=32, image_height=24,
+                                                 keypoints=0, time_input=False, state_noise=noise), progress=False)
+    assert state_gain(tmp_path / "looks", data) < 0.5 * state_gain(tmp_path / "copies", data)
+    with pytest.raises(ValueError, match="--state-noise must be >= 0"):
+        TrainConfig(state_noise=-0.1)

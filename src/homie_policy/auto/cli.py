@@ -96,12 +96,17 @@ def policy_run(argv: list[str]) -> int:
             cockpit.close()
         session.close()
     if a.json:
-        ms = device.infer_ms or [float("nan")]
         a.json.write_text(json.dumps({**stats.to_dict(), "inferences": device.inferences,
-                                      "inference_ms": {"p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99))},
+                                      "inference_ms": _percentiles(device.infer_ms),
                                       "inference_overruns": device.overruns,
+                                      "image_age_ms": _percentiles(device.image_age_ms),
                                       "command_path": cockpit.stages.summary()}, indent=2))
     return 0
+
+
+def _percentiles(values: list[float]) -> dict:
+    v = values or [float("nan")]  # none at all: NaN, not a made-up 0
+    return {"p50": float(np.median(v)), "p99": float(np.percentile(v, 99))}
 
 
 class _Timed:

@@ -85,6 +85,7 @@ class PolicyInput:
         self._thread = threading.Thread(target=self._run, name="pi_auto", daemon=True)
         self.inferences = 0
         self.infer_ms: list[float] = []
+        self.image_age_ms: list[float] = []  # how old each inference's camera frame was (capture to inference)
         self.loop: RateLoop | None = None  # the inference loop, on an absolute 10 Hz schedule (its overruns)
         self.clocked = bool(getattr(self.model.cfg, "time_input", False))
         # The policy's clock (a clocked checkpoint's input) starts when the robot first follows
@@ -94,7 +95,7 @@ class PolicyInput:
     def start(self) -> None:
         self._thread.start()
 
-    def _observe(self) -> tuple[np.ndarray, np.ndarray, str] | None:
+    def _observe(self) -> tuple[np.ndarray, np.ndarray, str, int] | None:
         st, img = self.states.latest(), self.video.latest()
         now = time.monotonic()
         if st is None or now - st.t_mono > FRESH_S or img is None or img.image is None \
@@ -102,7 +103,7 @@ class PolicyInput:
             return None
         q = np.asarray(st.value.q, dtype=np.float32)
         rgb = cv2.cvtColor(cv2.resize(img.image, self.size, interpolation=cv2.INTER_AREA), cv2.COLOR_BGR2RGB)
-        return rgb, q[self.frames.upper], st.value.mode
+        return rgb, q[self.frames.upper], st.value.mode, img.t_capture_ns
 
     def _run(self) -> None:
         loop = self.loop = RateLoop(self.fps, self._stop)
@@ -113,7 +114,8 @@ class PolicyInput:
                     self._chunks.clear()
                 continue
             t0 = time.monotonic()
-            rgb, state, mode = obs
+            rgb, state, mode, captured_ns = obs
+            self.image_age_ms.append((time.time_ns() - captured_ns) / 1e6)
             if self.t_begin is None and mode in FOLLOWING:
                 self.t_begin = t0
             args = [torch.from_numpy(rgb[None]).to(self.device), torch.from_numpy(state[None]).to(self.device)]
@@ -148,8 +150,10 @@ class PolicyInput:
         self.video.close()
         self.states.close()
         if self.infer_ms:
-            log.info("π_auto: %d inferences, p50 %.1f ms, p99 %.1f ms, %d loop overruns", self.inferences,
-                     float(np.median(self.infer_ms)), float(np.percentile(self.infer_ms, 99)), self.overruns)
+            log.info("π_auto: %d inferences, p50 %.1f ms, p99 %.1f ms, %d loop overruns; camera frame %.0f ms old "
+                     "at inference (p50, p99 %.0f)", self.inferences, float(np.median(self.infer_ms)),
+                     float(np.percentile(self.infer_ms, 99)), self.overruns, float(np.median(self.image_age_ms)),
+                     float(np.percentile(self.image_age_ms, 99)))
 
     @property
     def overruns(self) -> int:

@@ -60,6 +60,11 @@ class TrainConfig:
         unit="s"))
     time_jitter_s: float = field(default=0.5, metadata=opt(
         "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
+    # The shipped Squat Pick policy's arm targets followed its measured arm 0.7-1.0 to 1 over the
+    # whole chunk, and swapping the camera images changed them 20x less than swapping the states:
+    # it copied its own arm and hardly looked. Noise on the state it reads breaks that habit.
+    state_noise: float = field(default=0.0, metadata=opt(
+        "Gaussian noise added to the measured state the policy reads while training (0: none)", unit="rad"))
     # A DAgger round fine-tunes the policy that drove it on the demonstrations plus its interventions.
     init: str | None = field(default=None, metadata=opt(
         "start from this checkpoint: its weights, its model (image size, chunk, keypoints, clock) and its "
@@ -69,6 +74,8 @@ class TrainConfig:
         if not (16 <= self.image_width <= 640 and 16 <= self.image_height <= 480):
             raise ValueError(f"--image-width/--image-height must be 16-640 x 16-480 px, "
                              f"got {self.image_width}x{self.image_height}")
+        if self.state_noise < 0:
+            raise ValueError(f"--state-noise must be >= 0 rad, got {self.state_noise}")
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +144,10 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
         task = bar.add_task("train", total=cfg.steps, loss=float("nan"), rate=0.0)
         for step in range(1, cfg.steps + 1):
             idx = torch.from_numpy(rng.integers(0, len(state), cfg.batch)).to(dev)
-            pred, where = model.forward_train(shifted(images[idx], cfg.shift_px, gen), state[idx],
+            seen = state[idx]
+            if cfg.state_noise > 0:
+                seen = seen + torch.randn(seen.shape, generator=gen).to(dev) * cfg.state_noise
+            pred, where = model.forward_train(shifted(images[idx], cfg.shift_px, gen), seen,
                                               clock[idx] + (torch.rand(cfg.batch, generator=gen) * 2 - 1).to(dev) * cfg.time_jitter_s)
             act_loss = ((pred - target[idx]).abs() * weight[idx]).sum() / (weight[idx].sum() * pred.shape[-1])
             aux_loss = torch.zeros(())
