@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import sys
+import time
 from pathlib import Path
 
 from homie_drive.config import DriveConfig
@@ -104,6 +105,9 @@ def run(argv: list[str]) -> int:
     try:
         if args.web:
             web = _start_web(args, web_cfg, cockpit, session)
+        if cfg.take_over_at is not None and not _wait_until(cfg.take_over_at, shutdown):
+            log.info("interrupted before taking the lease")
+            return 0
         cockpit.take_control()
         if args.reset_scene is not None:
             reply = cockpit.reset_scene(None if args.reset_scene < 0 else args.reset_scene)
@@ -133,6 +137,16 @@ def run(argv: list[str]) -> int:
         report = {**stats.to_dict(), "links": links, "command_path": cockpit.stages.summary()}
         args.json.write_text(json.dumps(report, indent=2))
     return 0
+
+
+def _wait_until(unix_s: float, shutdown) -> bool:
+    """Everything ready, hold off taking the lease until `unix_s`; False: Ctrl-C ended the wait."""
+    left = unix_s - time.time()
+    if left > 0:
+        log.info("ready; taking the lease in %.1f s", left)
+        return not shutdown.wait(left)
+    log.info("ready %.1f s after the moment asked to take the lease: taking it now", -left)
+    return not shutdown.is_set()
 
 
 DEVICES = ("exo", "gloves", "pedals")

@@ -37,6 +37,11 @@ class DriveConfig:
     start_at: float | None = field(default=None, metadata=opt(
         "the input's time zero: a Unix time (s), or with --clock sim the robot's simulated time (s); before it "
         "a script holds its first pose", metavar="S"))
+    # A DAgger round's expert takes the robot over from a policy at a chosen moment; started then,
+    # it took 3-8 s to open its session and compile its scene on a busy machine, so it is started
+    # early and waits with everything ready. None: at once.
+    take_over_at: float | None = field(default=None, metadata=opt(
+        "a Unix time (s): open the session and the input, then wait until then to take the lease", metavar="T"))
     clock: str = field(default="wall", metadata=opt(
         "the input's clock: wall, or sim (the robot's simulated time: a script plays the same on a slow machine)",
         choices=("wall", "sim")))

@@ -111,14 +111,19 @@ def takeover_episode(stack: SimStack, states: LatestStates, args, seed: int) -> 
                 return None, "the policy never drove"
             else:
                 time.sleep(0.02)
+        # Started now and told when: its start (session, scene model) took 3-8 s on a busy machine,
+        # which a takeover started at the moment added to the policy's time.
+        at = time.time() + (began + after - time.monotonic())
+        cockpit = stack.spawn(f"cockpit-{seed}", [
+            exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert",
+            f"{args.task}:takeover", "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100",
+            "--take-over-at", f"{at:.3f}"])
         while time.monotonic() < began + after and policy.poll() is None:
             verdict = stack.verdicts.of(seed)
             if verdict is not None and verdict.success:  # nothing to take over: nothing is recorded
+                stack.finish(cockpit, 0)
                 return None, "the policy succeeded alone"
             time.sleep(0.02)
-        cockpit = stack.spawn(f"cockpit-{seed}", [
-            exe("homie-cockpit"), "--robot", ROBOT, "--connect", stack.endpoint, "--input", "expert",
-            f"{args.task}:takeover", "--source-id", str(EXPERT_SOURCE), "--name", "expert", "--rate", "100"])
         return stack.finish(cockpit, 180), f"took over at {after:.1f} s"
     finally:
         stack.finish(policy, 0)  # it stood by since the takeover

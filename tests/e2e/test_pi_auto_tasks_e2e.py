@@ -8,6 +8,7 @@ runs in docs/pi-auto.md."""
 from __future__ import annotations
 
 import json
+import re
 
 import av
 import pyarrow.parquet as pq
@@ -88,3 +89,5 @@ def test_collect_train_and_evaluate_a_task_scene(tmp_path):
     assert got["saved_episodes"] == len(rows) >= 1, got
     assert all(r["homie/intervention"] == 1 and r["homie/seed"] == 6000 for r in rows), rows
     assert rows[0]["homie/policy_clock_s"] > 1.5, rows  # the policy's clock when the expert's first frame came
+    # the expert was started with the policy and waited, ready, for its moment (or was late, and says so)
+    assert re.search(r"ready.*taking", (tmp_path / "round.logs" / "cockpit-6000.log").read_text()), "no timed takeover"

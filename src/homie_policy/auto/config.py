@@ -27,3 +27,4 @@ class PolicyDriveConfig(DriveConfig):
     # these are not its options.
     start_at: float | None = None
     clock: str = "wall"
+    take_over_at: float | None = None  # a DAgger round's expert's; a policy takes the lease when started
