@@ -62,8 +62,9 @@ class TrainConfig:
         "how far the training clock is moved at random, each way: a deployed clock starts a little off", unit="s"))
     # The shipped Squat Pick policy's arm targets followed its measured arm 0.7-1.0 to 1 over the
     # whole chunk, and swapping the camera images changed them 20x less than swapping the states:
-    # it copied its own arm and hardly looked. Noise on the state it reads breaks that habit.
-    state_noise: float = field(default=0.0, metadata=opt(
+    # it copied its own arm and hardly looked. Noise on the state it reads breaks that habit:
+    # trained with 0.1 on the same demonstrations it did 29 of 50 layouts alone, without 8.
+    state_noise: float = field(default=0.1, metadata=opt(
         "Gaussian noise added to the measured state the policy reads while training (0: none)", unit="rad"))
     # A DAgger round fine-tunes the policy that drove it on the demonstrations plus its interventions.
     init: str | None = field(default=None, metadata=opt(
