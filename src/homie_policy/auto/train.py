@@ -99,14 +99,13 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    start = _initial(cfg)
-    size = (start[0].cfg.width, start[0].cfg.height) if start else (cfg.image_width, cfg.image_height)
+    model, ckpt = load_policy(Path(cfg.init)) if cfg.init else (None, None)  # a fine-tune's start
+    size = (model.cfg.width, model.cfg.height) if model is not None else (cfg.image_width, cfg.image_height)
     demos: DemoArrays = load_demos(dataset, size, cfg.include_failed,
-                                   with_layout=cfg.layout_aux > 0 or bool(start and start[0].cfg.aux_dim),
-                                   clocked=start[0].cfg.time_input if start else cfg.time_input)
+                                   with_layout=cfg.layout_aux > 0 or bool(model is not None and model.cfg.aux_dim),
+                                   clocked=model.cfg.time_input if model is not None else cfg.time_input)
     aux = demos.layout
-    if start:
-        model, ckpt = start
+    if model is not None:
         pcfg = model.cfg
         _check_features(ckpt, demos)
         a_mean, a_std = model.action_mean.cpu().numpy(), model.action_std.cpu().numpy()
@@ -169,13 +168,6 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     (out / "train.json").write_text(json.dumps(summary, indent=2))
     _plot(rows, out / "loss.png")
     return summary
-
-
-def _initial(cfg: TrainConfig) -> tuple[ChunkPolicy, dict] | None:
-    """The checkpoint to fine-tune (`--init`), or None to start from fresh weights."""
-    if not cfg.init:
-        return None
-    return load_policy(Path(cfg.init))
 
 
 def _check_features(ckpt: dict, demos: DemoArrays) -> None:
