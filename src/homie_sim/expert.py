@@ -32,6 +32,8 @@ from homie_sim.tasks import CAN, ROBOT, TRAY, TaskSpec
 
 STAND_HEIGHT = 0.74
 SQUAT, REACH = -1.0, -2.0  # Phase.height placeholders: the variation's squat and table heights
+TRACK_S = 0.1  # s between two solutions of a phase's goal from the body as it is then (None: once, at the start)
+TRACK_ITERATIONS = 40  # each from the last solution, so a few iterations follow the body's drift
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,8 @@ class Phase:
     home: bool = False  # the arm goes back to the default pose
     aim: bool = False  # the fingers point from the shoulder toward the target (carrying), not along the can
     tolerance: float = 0.04  # m: a phase whose IK ends further from its target gives the episode up
+    track: bool = False  # the goal is solved again every TRACK_S from the body as it is then (near the can)
+    keep_goal: bool = False  # a phase without a target of its own goes on holding the last one (closing the hand)
 
 
 def _min_jerk(tau: float) -> float:
@@ -79,7 +83,7 @@ class ExpertPlan:
 
     def __init__(self, task: TaskSpec, profile: RobotProfile, qpos_source: Callable[[], np.ndarray | None],
                  variation: Variation = Variation(), model: mujoco.MjModel | None = None,
-                 takeover: TeleopFrame | None = None) -> None:
+                 takeover: TeleopFrame | None = None, track_s: float | None = TRACK_S) -> None:
         self.task, self.profile, self.qpos_source, self.v = task, profile, qpos_source, variation
         self.model = model if model is not None else build_spec(profile, task.scene, [ROBOT]).compile()
         self.data = mujoco.MjData(self.model)
@@ -103,6 +107,9 @@ class ExpertPlan:
         self.failed: str | None = None  # why a phase could not be planned (the can out of reach)
         self._heading: float | None = None
         self._qadr: np.ndarray | None = None
+        self.track_s = track_s
+        self._goal: tuple[np.ndarray, np.ndarray] | None = None  # the phase's grip point (world) and hand frame
+        self._solved_t = 0.0
 
     @property
     def duration(self) -> float:
@@ -147,6 +154,8 @@ class ExpertPlan:
             if self.failed is not None:
                 return None
         start = self._ends[k - 1] if k > 0 else 0.0
+        if self.track_s is not None and self._goal is not None and t - self._solved_t >= self.track_s:
+            self._track(t)
         s = _min_jerk((t - start) / (self._ends[k] - start))
         (a0, h0, z0), (a1, h1, z1) = self._from, self._to
         self.arms, self.hand, self.height = a0 + s * (a1 - a0), h0 + s * (h1 - h0), z0 + s * (z1 - z0)
@@ -191,11 +200,32 @@ class ExpertPlan:
                 self.failed = f"{ph.name}: the hand cannot reach {np.round(target, 3)} ({sol.position_error:.3f} m off)"
                 return
             arms[7:] = sol.q
+            self._goal = (target, self.palm_down(heading)) if ph.track else None
+        elif not ph.keep_goal:
+            self._goal = None
+        self._solved_t = self._ends[k - 1] if k > 0 else 0.0
         if ph.hand is not None:
             hand = ph.hand * self.v.close if ph.hand > 0 else 0.0
         if ph.height is not None:
             height = {SQUAT: self.v.squat_height, REACH: self.v.reach_height}.get(ph.height, ph.height)
         self._to = (arms, hand, height)
+
+    def _track(self, t: float) -> None:
+        """Solve the phase's goal again from the body as it is now: the pelvis still sinks after
+        a squat's height command has arrived, and sways while the arm moves, so an arm pose
+        solved at the phase's start put the hand up to 12 cm beside the can by its end."""
+        qpos = self.qpos_source()
+        if qpos is None:
+            return
+        self._solved_t = t
+        target, rotation = self._goal
+        arms = self._to[0].copy()
+        q = qpos.copy()
+        q[self._arm_qadr()] = arms
+        sol = solve_arm(self.model, q, f"{ROBOT}/", "right", target, rotation, q0=arms[7:], iterations=TRACK_ITERATIONS)
+        if sol.position_error < self.phases[self._phase].tolerance:  # else keep the start's pose
+            arms[7:] = sol.q
+            self._to = (arms, *self._to[1:])
 
     def _arm_qadr(self) -> np.ndarray:
         if self._qadr is None:
@@ -280,9 +310,11 @@ _PHASES: dict[str, tuple[Phase, ...]] = {
         Phase("hand up", 1.0, _hand_up, hand=0.0, aim=True, tolerance=0.05),  # before the squat lowers it onto the can
         Phase("squat", 3.0, height=SQUAT),
         Phase("raise", 1.2, _raise, tolerance=0.05),
-        Phase("above", 1.2, _above_can),
-        Phase("down", 1.5, _at_can),
-        Phase("close", 1.0, hand=1.0),
+        Phase("above", 1.2, _above_can, track=True),
+        # 4-6 cm short at the down's start is often made up as the squat sinks on: tracked, 6 cm
+        # gave up fewer layouts than 4 (in-process, 120 layouts: 107 done, was 105)
+        Phase("down", 1.5, _at_can, track=True, tolerance=0.06),
+        Phase("close", 1.0, hand=1.0, keep_goal=True),
         Phase("lift", 1.2, _lifted(0.08)),
         Phase("stand", 3.0, height=STAND_HEIGHT),
         Phase("hold", 3.0),

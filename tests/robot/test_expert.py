@@ -10,7 +10,7 @@ from homie_robot.backends.shared_world import SharedWorld
 from homie_robot.loco.runner import LocoRunner
 from homie_robot.loco.shipped import shipped_policy
 from homie_robot.rehearse import rehearse
-from homie_sim.expert import ExpertPlan, Variation
+from homie_sim.expert import ExpertPlan, Phase, Variation, _grip_point
 from homie_sim.tasks import PICK_PLACE, SQUAT_PICK
 
 
@@ -21,6 +21,35 @@ def variation(seed: int) -> Variation:
 def test_each_seed_varies_the_demonstration_and_the_same_seed_repeats_it():
     assert variation(3) == variation(3)
     assert len({variation(s) for s in range(5)}) == 5
+
+
+@pytest.mark.parametrize("track_s", [0.1, None])
+def test_a_tracked_phase_follows_the_body_that_moves_under_the_arm(g1, track_s):
+    """Kinematics only: the pelvis sinks 4 cm and slides 2 cm sideways just after the phase
+    started (the squat still settling). Solved once, at the start, the arm puts the hand beside
+    its goal by about that much; solved again every 0.1 s, on it."""
+    world = SharedWorld(g1, SQUAT_PICK.scene, ["g1a"], harness=False, task=SQUAT_PICK, seed=1000)
+    start = world.data.qpos.copy()
+    moved = start.copy()
+    moved[1] += 0.02
+    moved[2] -= 0.04
+    now = {"q": start}
+    goal = start[:3] + (0.30, -0.20, 0.05)  # ahead of the right shoulder, reached standing, palm down
+    plan = ExpertPlan(SQUAT_PICK, g1, lambda: now["q"], variation(0), model=world.model, track_s=track_s)
+    plan.phases = (Phase("reach", 1.0, lambda e, q: goal, aim=True, track=True, tolerance=0.05),)
+    plan._ends = np.array([1.0 / plan.v.speed])
+    for k in range(int(plan.duration * 50)):
+        if k == 5:
+            now["q"] = moved
+        plan.read(k / 50)
+    assert plan.failed is None
+    q = moved.copy()
+    q[plan._arm_qadr()] = plan.arms
+    miss = float(np.linalg.norm(_grip_point(plan, q) - goal))
+    if track_s is None:
+        assert miss > 0.03
+    else:
+        assert miss < 0.01
 
 
 @pytest.fixture(scope="module")
