@@ -6,8 +6,9 @@ world's qpos (the robot's sim state), and moves the right arm through a list of 
 (above the can, down, close, lift, carry, lower, open, away, home), each ending at a hand
 pose said in world coordinates and turned into arm joints by `reach.solve_arm`, solved
 when the phase starts from the robot's pose at that moment, so a squat or a sway between
-phases is taken into account. Between phase ends the arm joints move on a minimum-jerk
-curve; the hand closes and the height command changes the same way.
+phases is taken into account; near the can a phase's goal is solved again every 0.1 s
+(`Phase.track`), so a sway during the phase is too. Between phase ends the arm joints move
+on a minimum-jerk curve; the hand closes and the height command changes the same way.
 
 Each episode's expert varies (`variation` seeded per episode): its phase durations, the
 approach's height and yaw, the grip's depth and how far the hand closes, so that no two
