@@ -109,7 +109,7 @@ class ExpertPlan:
         self._heading: float | None = None
         self._qadr: np.ndarray | None = None
         self.track_s = track_s
-        self._goal: tuple[np.ndarray, np.ndarray] | None = None  # the phase's grip point (world) and hand frame
+        self._goal: tuple[np.ndarray, np.ndarray, float] | None = None  # grip point (world), hand frame, tolerance
         self._solved_t = 0.0
 
     @property
@@ -201,7 +201,7 @@ class ExpertPlan:
                 self.failed = f"{ph.name}: the hand cannot reach {np.round(target, 3)} ({sol.position_error:.3f} m off)"
                 return
             arms[7:] = sol.q
-            self._goal = (target, self.palm_down(heading)) if ph.track else None
+            self._goal = (target, self.palm_down(heading), ph.tolerance) if ph.track else None
         elif not ph.keep_goal:
             self._goal = None
         self._solved_t = self._ends[k - 1] if k > 0 else 0.0
@@ -219,12 +219,12 @@ class ExpertPlan:
         if qpos is None:
             return
         self._solved_t = t
-        target, rotation = self._goal
+        target, rotation, tolerance = self._goal
         arms = self._to[0].copy()
         q = qpos.copy()
         q[self._arm_qadr()] = arms
         sol = solve_arm(self.model, q, f"{ROBOT}/", "right", target, rotation, q0=arms[7:], iterations=TRACK_ITERATIONS)
-        if sol.position_error < self.phases[self._phase].tolerance:  # else keep the start's pose
+        if sol.position_error < tolerance:  # else keep the pose solved before
             arms[7:] = sol.q
             self._to = (arms, *self._to[1:])
 
