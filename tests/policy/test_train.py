@@ -53,6 +53,21 @@ def test_a_fine_tune_on_other_joints_is_refused_by_name(tmp_path):
     assert not (tmp_path / "tuned" / "policy.pt").exists()
 
 
+def test_training_takes_only_the_episodes_named(tmp_path):
+    from homie_policy.auto.data import load_demos
+
+    data = dataset(tmp_path / "demos", episodes=5)
+    assert np.unique(load_demos(data, (32, 24), episodes="0,3-").episode).tolist() == [0, 3, 4]
+    assert np.unique(load_demos(data, (32, 24), episodes="1-2").episode).tolist() == [1, 2]
+    summary = train(data, tmp_path / "some", small(episodes="2-"), progress=False)
+    assert summary["episodes"] == 3
+    with pytest.raises(ValueError, match="no episodes to train on among episodes 7-"):
+        load_demos(data, (32, 24), episodes="7-")
+    for bad in ("a-3", "3-1", "-2"):
+        with pytest.raises(ValueError, match="episodes"):
+            small(episodes=bad)
+
+
 def copy_or_look(root, episodes=4, n=40):
     """Demonstrations where the state says the action exactly and so does the image (its brightness):
     a policy can copy its state or look; only looking survives a noisy state."""

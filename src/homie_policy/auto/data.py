@@ -79,7 +79,7 @@ def layout_vector(task_name: str, seed: int) -> np.ndarray:
                      for n in sorted(poses)], dtype=np.float32).ravel()
 
 
-def episode_layouts(root: Path) -> dict[int, np.ndarray]:
+def episode_layouts(rows: list[dict]) -> dict[int, np.ndarray]:
     """episode index -> its layout vector, for the episodes a known task scene laid out from a
     seed (none where the simulation library is not installed: then no auxiliary target)."""
     try:
@@ -88,36 +88,58 @@ def episode_layouts(root: Path) -> dict[int, np.ndarray]:
         return {}
     by_description = {t.description: name for name, t in TASKS.items()}
     out: dict[int, np.ndarray] = {}
-    for row in episode_rows(root):
+    for row in rows:
         name, seed = by_description.get((row.get("tasks") or [None])[0]), row.get("homie/seed")
         if name is not None and seed is not None and seed >= 0:
             out[row["episode_index"]] = layout_vector(name, seed)
     return out
 
 
-def clock_offsets(root: Path) -> dict[int, float]:
+def clock_offsets(rows: list[dict]) -> dict[int, float]:
     """episode index -> the policy's clock at its first frame, for the interventions that name it."""
-    return {row["episode_index"]: float(row["homie/policy_clock_s"]) for row in episode_rows(root)
+    return {row["episode_index"]: float(row["homie/policy_clock_s"]) for row in rows
             if row.get("homie/intervention") == 1 and row.get("homie/policy_clock_s") is not None
             and row["homie/policy_clock_s"] >= 0}
 
 
-def episode_verdicts(root: Path) -> dict[int, int]:
+def episode_verdicts(rows: list[dict]) -> dict[int, int]:
     """episode index -> 1 (success), 0 (failed) or -1 (no task judged it), from meta/episodes."""
-    return {row["episode_index"]: int(row.get("homie/success", -1)) for row in episode_rows(root)}
+    return {row["episode_index"]: int(row.get("homie/success", -1)) for row in rows}
 
 
-def unclocked_interventions(root: Path) -> set[int]:
+def unclocked_interventions(rows: list[dict]) -> set[int]:
     """The interventions whose policy's clock is not known (-1, or recorded without the column)."""
-    offsets = clock_offsets(root)
-    return {row["episode_index"] for row in episode_rows(root)
+    offsets = clock_offsets(rows)
+    return {row["episode_index"] for row in rows
             if row.get("homie/intervention") == 1 and row["episode_index"] not in offsets}
 
 
+def parse_episodes(spec: str) -> list[tuple[int, int | None]]:
+    """`0-119,140-,150` -> [(0, 119), (140, None), (150, 150)]: inclusive index ranges, an open end
+    running to the dataset's last episode."""
+    out: list[tuple[int, int | None]] = []
+    for part in spec.split(","):
+        lo, dash, hi = part.strip().partition("-")
+        try:
+            first = int(lo)
+            last = (int(hi) if hi else None) if dash else first
+        except ValueError:
+            raise ValueError(f"episodes {spec!r}: each part is N, N-M or N- (episode indices), got {part!r}") from None
+        if first < 0 or (last is not None and last < first):
+            raise ValueError(f"episodes {spec!r}: {part!r} is not a range of episode indices")
+        out.append((first, last))
+    return out
+
+
+def selected(ranges: list[tuple[int, int | None]] | None, episode: int) -> bool:
+    return ranges is None or any(lo <= episode and (hi is None or episode <= hi) for lo, hi in ranges)
+
+
 def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: bool = False,
-               with_layout: bool = False, clocked: bool = False) -> DemoArrays:
+               with_layout: bool = False, clocked: bool = False, episodes: str | None = None) -> DemoArrays:
     """`size` is (width, height) of the model's input; `with_layout`: fill `DemoArrays.layout`;
-    `clocked`: for a policy that reads its clock (interventions without one are left out)."""
+    `clocked`: for a policy that reads its clock (interventions without one are left out);
+    `episodes`: only these episode indices (`parse_episodes`), the filters above still applying."""
     root = Path(root)
     info = json.loads((root / "meta/info.json").read_text())
     feats = info["features"]
@@ -125,12 +147,14 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
     if len(cams) != 1:
         raise ValueError(f"{root}: π_auto reads one camera, the dataset has {cams}")
     camera_key = cams[0]
-    verdicts, layouts = episode_verdicts(root), episode_layouts(root) if with_layout else {}
-    offsets = clock_offsets(root)
-    unclocked = unclocked_interventions(root) if clocked else set()
+    rows = episode_rows(root)
+    verdicts, layouts = episode_verdicts(rows), episode_layouts(rows) if with_layout else {}
+    offsets = clock_offsets(rows)
+    unclocked = unclocked_interventions(rows) if clocked else set()
+    ranges = parse_episodes(episodes) if episodes else None
     images, state, action, episode, times, where = [], [], [], [], [], []
     for ep in range(info["total_episodes"]):
-        if (verdicts.get(ep, -1) == 0 and not include_failed) or ep in unclocked:
+        if (verdicts.get(ep, -1) == 0 and not include_failed) or ep in unclocked or not selected(ranges, ep):
             continue
         loc = {"chunk_index": ep // info["chunks_size"], "file_index": ep % info["chunks_size"]}
         table = pq.read_table(root / info["data_path"].format(**loc)).to_pydict()
@@ -143,7 +167,8 @@ def load_demos(root: Path, size: tuple[int, int] = (96, 72), include_failed: boo
         images.append(_frames(root / info["video_path"].format(video_key=camera_key, **loc), n, size))
     if not state:
         failed = sum(v == 0 for v in verdicts.values())
-        raise ValueError(f"{root}: no episodes to train on" + (f" ({failed} failed ones left out)" if failed else ""))
+        raise ValueError(f"{root}: no episodes to train on" + (f" ({failed} failed ones left out)" if failed else "")
+                         + (f" among episodes {episodes}" if episodes else ""))
     return DemoArrays(np.concatenate(images), np.concatenate(state), np.concatenate(action), np.concatenate(episode),
                       np.concatenate(times), feats["observation.state"]["names"], feats["action"]["names"], info["fps"], camera_key,
                       None if any(w is None for w in where) else np.concatenate(where))

@@ -22,7 +22,7 @@ import torch
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from homie_cli.options import opt
-from homie_policy.auto.data import DemoArrays, load_demos
+from homie_policy.auto.data import DemoArrays, load_demos, parse_episodes
 from homie_policy.auto.model import ChunkPolicy, PolicyConfig
 
 CHECKPOINT = "policy.pt"
@@ -45,6 +45,10 @@ class TrainConfig:
     image_height: int = field(default=72, metadata=opt("height of the image fed to the model", unit="px"))
     include_failed: bool = field(default=False, metadata=opt(
         "train on episodes a task scene judged failed too"))
+    # A dataset grows by rounds (another expert, a DAgger round): train on part of it by index.
+    episodes: str | None = field(default=None, metadata=opt(
+        "only these episodes, as index ranges: 0-119,140- (default all; failed ones still left out)",
+        metavar="RANGES"))
     shift_px: int = field(default=4, metadata=opt("random image shift, up to this many pixels each way (0: none)",
                                                   unit="px"))
     save_every: int = field(default=1000, metadata=opt("steps between checkpoints"))
@@ -75,6 +79,8 @@ class TrainConfig:
         if not (16 <= self.image_width <= 640 and 16 <= self.image_height <= 480):
             raise ValueError(f"--image-width/--image-height must be 16-640 x 16-480 px, "
                              f"got {self.image_width}x{self.image_height}")
+        if self.episodes is not None:
+            parse_episodes(self.episodes)  # a bad range fails before the dataset is read
         if self.state_noise < 0:
             raise ValueError(f"--state-noise must be >= 0 rad, got {self.state_noise}")
 
@@ -103,7 +109,8 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
     size = (model.cfg.width, model.cfg.height) if model is not None else (cfg.image_width, cfg.image_height)
     demos: DemoArrays = load_demos(dataset, size, cfg.include_failed,
                                    with_layout=cfg.layout_aux > 0 or bool(model is not None and model.cfg.aux_dim),
-                                   clocked=model.cfg.time_input if model is not None else cfg.time_input)
+                                   clocked=model.cfg.time_input if model is not None else cfg.time_input,
+                                   episodes=cfg.episodes)
     aux = demos.layout
     if model is not None:
         pcfg = model.cfg
