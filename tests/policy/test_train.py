@@ -68,6 +68,45 @@ def test_training_takes_only_the_episodes_named(tmp_path):
             small(episodes=bad)
 
 
+def test_the_cosine_rate_falls_from_the_rate_given_to_five_percent_of_it():
+    from homie_policy.auto.train import learning_rate
+
+    cfg = small(lr=1e-3, lr_schedule="cosine")
+    rates = [learning_rate(cfg, k) for k in range(1, cfg.steps + 1)]
+    assert rates[0] == pytest.approx(1e-3) and rates[-1] == pytest.approx(5e-5)
+    assert all(a >= b for a, b in zip(rates, rates[1:]))
+    assert learning_rate(small(lr=1e-3), cfg.steps) == 1e-3
+    with pytest.raises(ValueError, match="lr-schedule"):
+        small(lr_schedule="step")
+
+
+def test_the_weight_average_follows_the_parameters_and_copies_the_buffers():
+    from homie_policy.auto.train import WeightAverage
+
+    net = torch.nn.BatchNorm1d(2)  # parameters (weight, bias) and buffers (running stats)
+    avg = WeightAverage(net, decay=0.5)
+    with torch.no_grad():
+        net.weight.fill_(3.0)
+        net.running_mean.fill_(7.0)
+    avg.update(net)  # first update: memory min(0.5, 2/11)
+    d = 2.0 / 11.0
+    torch.testing.assert_close(avg.state["weight"], torch.full((2,), d * 1.0 + (1 - d) * 3.0))
+    torch.testing.assert_close(avg.state["running_mean"], torch.full((2,), 7.0))
+    assert avg.state["num_batches_tracked"] == net.num_batches_tracked
+
+
+def test_a_run_with_the_average_saves_the_averaged_weights(tmp_path):
+    data = dataset(tmp_path / "demos")
+    train(data, tmp_path / "last", small(), progress=False)
+    train(data, tmp_path / "avg", small(ema=0.9), progress=False)  # the same batches: only what is saved differs
+    last, _ = load_policy(tmp_path / "last")
+    avg, ckpt = load_policy(tmp_path / "avg")
+    assert ckpt["train"]["ema"] == 0.9
+    diffs = [(a - b).abs().max().item() for a, b in zip(avg.parameters(), last.parameters())]
+    assert max(diffs) > 1e-4
+    torch.testing.assert_close(avg.action_mean, last.action_mean)  # the normalization is not averaged
+
+
 def copy_or_look(root, episodes=4, n=40):
     """Demonstrations where the state says the action exactly and so does the image (its brightness):
     a policy can copy its state or look; only looking survives a noisy state."""

@@ -34,6 +34,14 @@ class TrainConfig:
     steps: int = field(default=2000, metadata=opt("training steps"))
     batch: int = field(default=32, metadata=opt("frames per step"))
     lr: float = field(default=3e-4, metadata=opt("AdamW learning rate"))
+    # A constant rate leaves the last weights wherever the last batches threw them: two snapshots of
+    # one run differed by 11 of 50 layouts. A cosine decay and an average of the weights settle them.
+    lr_schedule: str = field(default="constant", metadata=opt(
+        "the learning rate over the run: constant, or cosine (from --lr down to 5 % of it at the end)",
+        choices=("constant", "cosine")))
+    ema: float = field(default=0.0, metadata=opt(
+        "decay of an exponential moving average of the weights, saved instead of the last ones (0: none; "
+        "0.999 averages over about the last 1 000 steps)"))
     weight_decay: float = 1e-4
     chunk: int = field(default=10, metadata=opt("actions predicted per inference"))
     seed: int = field(default=0, metadata=opt("seed of the weights and of the batches drawn"))
@@ -81,8 +89,41 @@ class TrainConfig:
                              f"got {self.image_width}x{self.image_height}")
         if self.episodes is not None:
             parse_episodes(self.episodes)  # a bad range fails before the dataset is read
+        if self.lr_schedule not in ("constant", "cosine"):
+            raise ValueError(f"--lr-schedule must be constant or cosine, got {self.lr_schedule!r}")
+        if not 0.0 <= self.ema < 1.0:
+            raise ValueError(f"--ema must be in [0, 1), got {self.ema}")
         if self.state_noise < 0:
             raise ValueError(f"--state-noise must be >= 0 rad, got {self.state_noise}")
+
+
+def learning_rate(cfg: TrainConfig, step: int) -> float:
+    """The rate for step 1..steps."""
+    if cfg.lr_schedule == "cosine":
+        floor = 0.05 * cfg.lr
+        return floor + (cfg.lr - floor) * 0.5 * (1.0 + np.cos(np.pi * (step - 1) / max(1, cfg.steps - 1)))
+    return cfg.lr
+
+
+class WeightAverage:
+    """An exponential moving average of a model's parameters (buffers copied as they are), with a
+    shorter memory at the start so the first steps' random weights do not linger."""
+
+    def __init__(self, model: torch.nn.Module, decay: float) -> None:
+        self.decay = decay
+        self.updates = 0
+        self.state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        self._averaged = {k for k, _ in model.named_parameters()}
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        self.updates += 1
+        d = min(self.decay, (1.0 + self.updates) / (10.0 + self.updates))
+        for k, v in model.state_dict().items():
+            if k in self._averaged:
+                self.state[k].mul_(d).add_(v.detach(), alpha=1.0 - d)
+            else:
+                self.state[k].copy_(v)
 
 
 def _stats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,6 +183,7 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
                    TextColumn("loss {task.fields[loss]:.4f}"), TextColumn("{task.fields[rate]:.0f} steps/s"),
                    TimeRemainingColumn(), disable=not progress)
     gen = torch.Generator().manual_seed(cfg.seed)
+    average = WeightAverage(model, cfg.ema) if cfg.ema > 0 else None
     meta = {"config": pcfg.to_dict(), "state_names": demos.state_names, "action_names": demos.action_names,
             "fps": demos.fps, "camera_key": demos.camera_key, "train": asdict(cfg), "frames": int(len(state)),
             "episodes": int(len(np.unique(demos.episode)))}
@@ -161,14 +203,18 @@ def train(dataset: Path, out: Path, cfg: TrainConfig = TrainConfig(), progress: 
             if where is not None:
                 w = aux_weight[idx][:, None]
                 aux_loss = ((where - aux_target[idx]).abs() * w).sum() / (w.sum().clamp(min=1.0) * where.shape[-1])
+            for group in opt.param_groups:
+                group["lr"] = learning_rate(cfg, step)
             opt.zero_grad(set_to_none=True)
             (act_loss + cfg.layout_aux * aux_loss).backward()
             opt.step()
+            if average is not None:
+                average.update(model)
             if step % 10 == 0 or step == cfg.steps:
                 rows.append((step, act_loss.item(), time.monotonic() - t0, aux_loss.item()))
                 bar.update(task, completed=step, loss=act_loss.item(), rate=step / max(1e-9, time.monotonic() - t0))
             if step % cfg.save_every == 0 or step == cfg.steps:
-                _save(out, model, {**meta, "step": step}, rows)
+                _save(out, model if average is None else average.state, {**meta, "step": step}, rows)
     summary = {"final_loss": rows[-1][1], "first_loss": rows[0][1], "steps": cfg.steps, "frames": int(len(state)),
                "episodes": int(len(np.unique(demos.episode))),
                "seconds": rows[-1][2], "device": dev}
@@ -186,10 +232,11 @@ def _check_features(ckpt: dict, demos: DemoArrays) -> None:
                              f"{len(have)}, not the same joints: train from fresh weights instead")
 
 
-def _save(out: Path, model: ChunkPolicy, meta: dict, rows: list) -> None:
-    """The checkpoint and the loss so far; the checkpoint is replaced whole (a reader never sees half)."""
+def _save(out: Path, weights: ChunkPolicy | dict, meta: dict, rows: list) -> None:
+    """The checkpoint (a model's weights, or averaged ones) and the loss so far; the checkpoint is
+    replaced whole (a reader never sees half)."""
     tmp = out / (CHECKPOINT + ".tmp")
-    torch.save({**meta, "state_dict": model.state_dict()}, tmp)
+    torch.save({**meta, "state_dict": weights if isinstance(weights, dict) else weights.state_dict()}, tmp)
     tmp.replace(out / CHECKPOINT)
     with open(out / "loss.csv", "w", newline="") as f:
         w = csv.writer(f)
