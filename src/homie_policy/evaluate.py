@@ -8,6 +8,9 @@ drives. The evaluator only watches: the simulator's verdict (published with the 
 state) ends the episode as a success, and the time limit as a failure, with the
 simulator's words for what was missing. It keeps the head-camera video of every failed
 episode, and reports the success rate with a Wilson 95 % interval and the time to success.
+Each episode also names where its seed laid the props out, and the plot shows the object's
+place for every episode, succeeded or not: a policy that fails in one region of the layouts
+(Squat Pick's stool close to the robot) shows it at a glance.
 Seeds K..K+N-1 should not overlap the collection's (`homie-policy collect --seed`).
 """
 
@@ -75,6 +78,24 @@ def write_video(jpegs: list[bytes], path: Path, fps: int = 15) -> int:
     return videofile.encode((f for f in frames if f is not None), path, fps)
 
 
+def episode_layout(task: str, seed: int) -> dict[str, list[float]] | None:
+    """Where the scene lays each prop out for `seed`: x, y (m, in the robot's start frame) and yaw
+    (rad); None where the simulation library is not installed."""
+    try:
+        from homie_sim.tasks import TASKS, layout
+    except ImportError:
+        return None
+    return {name: [round(p.x, 3), round(p.y, 3), round(p.yaw, 3)] for name, p in layout(TASKS[task], seed).items()}
+
+
+def task_object(task: str) -> str | None:
+    try:
+        from homie_sim.tasks import TASKS
+    except ImportError:
+        return None
+    return TASKS[task].object
+
+
 def summarize(task: str, checkpoint: Path, episodes: list[dict]) -> dict:
     n, ok = len(episodes), sum(e["success"] for e in episodes)
     lo, hi = wilson(ok, n)
@@ -84,7 +105,7 @@ def summarize(task: str, checkpoint: Path, episodes: list[dict]) -> dict:
         if not e["success"]:
             kind = e["reason"].split(" (")[0]  # "can not in the tray (0.19 m from its centre)": by kind, not distance
             reasons[kind] = reasons.get(kind, 0) + 1
-    return {"task": task, "checkpoint": str(checkpoint), "episodes": n, "successes": ok,
+    return {"task": task, "object": task_object(task), "checkpoint": str(checkpoint), "episodes": n, "successes": ok,
             "success_rate": ok / n if n else 0.0, "ci95": [round(lo, 4), round(hi, 4)],
             "time_to_success_s": {"median": float(np.median(times)) if times else None,
                                   "p90": float(np.percentile(times, 90)) if times else None},
@@ -107,7 +128,11 @@ def plot(summary: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     eps = summary["episodes_detail"]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [2, 1]})
+    obj = summary.get("object")
+    placed = [e for e in eps if obj and (e.get("layout") or {}).get(obj)]
+    fig, axes = plt.subplots(1, 3 if placed else 2, figsize=(14 if placed else 10, 3.6),
+                             gridspec_kw={"width_ratios": [2, 1, 1] if placed else [2, 1]})
+    a, b = axes[0], axes[1]
     seeds = [e["seed"] for e in eps]
     a.bar(range(len(eps)), [e["time_to_success_s"] or e["limit_s"] for e in eps],
           color=["tab:green" if e["success"] else "tab:red" for e in eps])
@@ -119,6 +144,15 @@ def plot(summary: dict, path: Path) -> None:
     reasons = summary["failures"]
     b.barh([r[:40] for r in reasons] or ["(no failures)"], list(reasons.values()) or [0], color="tab:red")
     b.set_xlabel("failed episodes"), b.tick_params(axis="y", labelsize=7)
+    if placed:
+        c = axes[2]
+        for ok, colour, label in ((True, "tab:green", "succeeded"), (False, "tab:red", "failed")):
+            pts = [e["layout"][obj] for e in placed if e["success"] == ok]
+            c.scatter([q[1] for q in pts], [q[0] for q in pts], c=colour, s=18, label=label)
+        c.invert_xaxis()  # +y is the robot's left: drawn as seen from behind the robot
+        c.set_xlabel(f"{obj} y (m, + left)"), c.set_ylabel(f"{obj} x (m, ahead of the robot)")
+        c.set_title(f"where the {obj} stood", fontsize=9)
+        c.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -172,6 +206,7 @@ def run_episode(stack: SimStack, tape: CameraTape, args, seed: int) -> dict:
     else:
         reason = verdict.detail if verdict is not None else "no verdict"
     result = {"seed": seed, "success": success, "reason": reason, "limit_s": args.limit_s,
+              "layout": episode_layout(args.scene, seed),
               "time_to_success_s": round(stack.verdicts.succeeded[episode] - stack.verdicts.began[episode], 2)
               if success else None}
     try:
