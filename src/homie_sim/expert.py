@@ -35,6 +35,14 @@ STAND_HEIGHT = 0.74
 SQUAT, REACH = -1.0, -2.0  # Phase.height placeholders: the variation's squat and table heights
 TRACK_S = 0.1  # s between two solutions of a phase's goal from the body as it is then (None: once, at the start)
 TRACK_ITERATIONS = 40  # each from the last solution, so a few iterations follow the body's drift
+WAIST_RAMP_S = 1.5  # s over which the torso turns to the variation's waist yaw, from where it was
+# Squat Pick turns the torso left (the variation's waist_yaw): in the deep squat, a can close to the
+# body or to the midline pressed the right shoulder's roll link against the torso (30 of 120 layouts
+# in-process) and the hand stopped short. Turned, the right shoulder comes forward over the can.
+# Seeds 1000-1119 in-process: 107 of 120 straight; held at 0.15, 0.25, 0.40 rad: 110, 111, 107;
+# turned right (-0.25): 74; drawn 0.2-0.3 and turned over 1.5 s (this): 114, the layouts with the
+# can nearest the robot 27 of 29 (straight: 21). Pick & Place was not tried.
+TURNS_WAIST = frozenset({"squat-pick"})
 
 
 @dataclass(frozen=True)
@@ -48,13 +56,14 @@ class Variation:
     close: float = 1.0  # fraction of the profile's closed hand
     squat_height: float = 0.42  # m, the height command while picking off the stool
     reach_height: float = 0.59  # m, the height command while working at the table
+    waist_yaw: float = 0.25  # rad, the torso turned left (+) while picking off the stool (TURNS_WAIST)
 
     @classmethod
     def draw(cls, rng: np.random.Generator) -> Variation:
         return cls(speed=float(rng.uniform(0.85, 1.2)), approach_up=float(rng.uniform(0.08, 0.13)),
                    approach_yaw=float(np.radians(rng.uniform(-10.0, 10.0))), grip_depth=float(rng.uniform(-0.025, 0.0)),
                    close=float(rng.uniform(0.85, 1.0)), squat_height=float(rng.uniform(0.40, 0.45)),
-                   reach_height=float(rng.uniform(0.57, 0.61)))
+                   reach_height=float(rng.uniform(0.57, 0.61)), waist_yaw=float(rng.uniform(0.2, 0.3)))
 
 
 @dataclass(frozen=True)
@@ -94,12 +103,16 @@ class ExpertPlan:
         self.arms = default[self.arm_idx].copy()  # 14, left then right
         self.hand = 0.0
         self.height = STAND_HEIGHT
+        self._waist = (0.0, variation.waist_yaw if task.name in TURNS_WAIST else 0.0)  # from, to
+        self._t = 0.0
         if takeover is not None:  # from what the one driving before commanded: no settling, no jump home
             self.phases = tuple(p for p in self.phases if p.name != "settle")
             if takeover.arms is not None:
                 self.arms = np.asarray(takeover.arms, dtype=float).copy()
             if takeover.loco is not None:
                 self.height = float(takeover.loco[3])
+            if takeover.waist_yaw is not None:
+                self._waist = (float(takeover.waist_yaw), self._waist[1])
         self._from = (self.arms.copy(), self.hand, self.height)
         self._to = self._from
         self._phase = -1
@@ -149,6 +162,7 @@ class ExpertPlan:
         """The frame at `t` s into the episode; None once the plan is over (or could not go on)."""
         if self.failed is not None or t >= self.duration:
             return None
+        self._t = t
         k = int(np.searchsorted(self._ends, t, side="right"))
         while self._phase < k:
             self._start(self._phase + 1)
@@ -165,8 +179,9 @@ class ExpertPlan:
     def frame(self) -> TeleopFrame:
         p = self.profile
         hands = np.concatenate([np.zeros(7), self.hand * np.asarray(p.hand_poses["right_closed"])])
+        w0, w1 = self._waist
         return TeleopFrame(loco=np.array([0.0, 0.0, 0.0, self.height]), arms=self.arms.copy(), hands=hands,
-                           waist_yaw=0.0)
+                           waist_yaw=w0 + (w1 - w0) * _min_jerk(self._t / WAIST_RAMP_S))
 
     def _start(self, k: int) -> None:
         self._phase = k

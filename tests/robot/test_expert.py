@@ -52,6 +52,27 @@ def test_a_tracked_phase_follows_the_body_that_moves_under_the_arm(g1, track_s):
         assert miss < 0.01
 
 
+def test_squat_pick_turns_the_torso_left_from_where_it_was_and_pick_place_does_not(g1):
+    """Kinematics only: the waist command of the plan's frames, standing still."""
+    world = SharedWorld(g1, SQUAT_PICK.scene, ["g1a"], harness=False, task=SQUAT_PICK, seed=1000)
+    still = world.data.qpos.copy()
+    v = variation(4)
+    assert 0.2 <= v.waist_yaw <= 0.3
+    turned = ExpertPlan(SQUAT_PICK, g1, lambda: still, v, model=world.model)
+    yaw = [turned.read(k / 50).waist_yaw for k in range(0, 150, 5)]
+    assert yaw[0] == 0.0 and all(b >= a for a, b in zip(yaw, yaw[1:])) and yaw[-1] == pytest.approx(v.waist_yaw)
+    assert turned.read(5.0).waist_yaw == pytest.approx(v.waist_yaw)
+    from homie_drive.frame import TeleopFrame
+
+    took = ExpertPlan(SQUAT_PICK, g1, lambda: still, v, model=world.model,
+                      takeover=TeleopFrame(loco=np.array([0, 0, 0, 0.6]), waist_yaw=-0.1))
+    assert took.read(0.0).waist_yaw == pytest.approx(-0.1)  # no jump from what the robot was commanded
+    assert took.read(3.0).waist_yaw == pytest.approx(v.waist_yaw)
+    table = SharedWorld(g1, PICK_PLACE.scene, ["g1a"], harness=False, task=PICK_PLACE, seed=1000)
+    flat = ExpertPlan(PICK_PLACE, g1, lambda: table.data.qpos.copy(), v, model=table.model)
+    assert {flat.read(k / 10).waist_yaw for k in range(30)} == {0.0}
+
+
 @pytest.fixture(scope="module")
 def legs(g1):
     return LocoRunner.from_checkpoint(shipped_policy(), g1)
