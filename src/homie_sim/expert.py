@@ -8,7 +8,9 @@ pose said in world coordinates and turned into arm joints by `reach.solve_arm`, 
 when the phase starts from the robot's pose at that moment, so a squat or a sway between
 phases is taken into account; near the can a phase's goal is solved again every 0.1 s
 (`Phase.track`), so a sway during the phase is too. Between phase ends the arm joints move
-on a minimum-jerk curve; the hand closes and the height command changes the same way.
+on a minimum-jerk curve; the hand closes and the height command changes the same way. In
+Squat Pick the torso also turns a little left, so that the squatting right arm reaches a
+can close to the body without its shoulder pressing on the torso (`TURNS_WAIST`).
 
 Each episode's expert varies (`variation` seeded per episode): its phase durations, the
 approach's height and yaw, the grip's depth and how far the hand closes, so that no two

@@ -61,3 +61,14 @@ def test_the_expert_takes_over_only_when_asked_and_names_its_one_mode(g1):
         ExpertInput("squat-pick:later", g1)
     with pytest.raises(InputError, match="unknown task"):
         ExpertInput("juggle:takeover", g1)
+
+
+def test_a_takeover_starts_from_the_arms_waist_and_command_the_robot_applies(g1):
+    from types import SimpleNamespace
+
+    expert = ExpertInput("squat-pick:takeover", g1)
+    q = np.linspace(-0.5, 0.5, len(g1.joint_names))
+    expert._robot_state = SimpleNamespace(q_target=q.tolist(), loco=[0.1, 0.0, 0.2, 0.6])
+    took = expert._applied()
+    assert np.allclose(took.arms, q[g1.arm_idx]) and took.waist_yaw == q[g1.waist_yaw_idx]
+    assert np.allclose(took.loco, [0.1, 0.0, 0.2, 0.6])

@@ -122,14 +122,15 @@ class ExpertInput:
                  self.plan.duration, ", taking over" if self.takeover else "", variation)
 
     def _applied(self) -> TeleopFrame:
-        """The robot's arm targets and C_t as its state says it applies them now."""
+        """The robot's arm and waist targets and C_t as its state says it applies them now."""
         deadline = time.monotonic() + WAIT_FOR_SCENE_S
         while True:
             with self._lock:
                 st = self._robot_state
             if st is not None and len(st.q_target) == len(self.profile.joint_names):
-                return TeleopFrame(arms=np.asarray(st.q_target, dtype=float)[self.profile.arm_idx],
-                                   loco=np.asarray(st.loco, dtype=float))
+                q = np.asarray(st.q_target, dtype=float)
+                return TeleopFrame(arms=q[self.profile.arm_idx], loco=np.asarray(st.loco, dtype=float),
+                                   waist_yaw=float(q[self.profile.waist_yaw_idx]))
             if time.monotonic() > deadline:
                 raise InputError(f"no robot state within {WAIT_FOR_SCENE_S:g} s to take over from")
             time.sleep(0.01)

@@ -35,7 +35,8 @@ class TrainConfig:
     batch: int = field(default=32, metadata=opt("frames per step"))
     lr: float = field(default=3e-4, metadata=opt("AdamW learning rate"))
     # A constant rate leaves the last weights wherever the last batches threw them: two snapshots of
-    # one run differed by 11 of 50 layouts. A cosine decay and an average of the weights settle them.
+    # one run differed by 11 of 50 layouts. A cosine decay and an average of the weights are meant to
+    # settle them; tried together on Squat Pick they made no better policy (docs/pi-auto.md), so off.
     lr_schedule: str = field(default="constant", metadata=opt(
         "the learning rate over the run: constant, or cosine (from --lr down to 5 % of it at the end)",
         choices=("constant", "cosine")))
