@@ -23,6 +23,7 @@ from tests.timing import scaled
 pytestmark = pytest.mark.e2e
 DEPLOY = Path(__file__).parents[2] / "deploy" / "zenoh"
 TRIALS = 50
+CUT_S = 0.4  # each short cut: 4 watchdog periods, well inside the 1 s leases
 PORT = 7447
 
 
@@ -68,6 +69,17 @@ def wait_mode(log: StateLog, mode: str, after_ns: int, timeout: float) -> dict |
     return None
 
 
+def recent(log: StateLog, after_ns: int) -> str:
+    """The robot's mode changes since `after_ns`, for a failure message."""
+    changes, last = [], None
+    for s in log.read():
+        if s["t_ns"] >= after_ns and s["mode"] != last:
+            last = s["mode"]
+            lease = s["counters"].get("lease", {})
+            changes.append(f"+{(s['t_ns'] - after_ns) / 1e6:.0f} ms {last} ({s.get('reason', '')}; lease {lease})")
+    return "modes: " + ("; ".join(changes[-8:]) or "no state since")
+
+
 def test_wifi_good_no_trip_then_every_cut_holds(make_link, tmp_path, g1):
     link = make_link("wifi-good", seed=3)
     addr = link.names.robot_addr
@@ -102,16 +114,22 @@ def test_wifi_good_no_trip_then_every_cut_holds(make_link, tmp_path, g1):
 
         hold_ms = []
         for trial in range(TRIALS):
+            # A cut of a fixed length, shorter than the lease silence and the transport lease
+            # (1 s each): healed on time whether or not this process has read the hold yet, so
+            # a late read on a loaded machine cannot stretch it into a lapse.
             t_cut = time.time_ns()
             link.cut(True)
-            held = wait_mode(states_log, "hold", t_cut, timeout=2.0)
-            assert held is not None, f"trial {trial}: no hold after the cut"
-            # From the last valid command the robot accepted to the state saying hold.
-            hold_ms.append((held["t_ns"] - held["cmd"]["t_recv_ns"]) / 1e6)
-            time.sleep(0.1)
+            time.sleep(CUT_S)
             link.cut(False)
             t_heal = time.time_ns()
-            assert wait_mode(states_log, "teleop", t_heal, timeout=5.0), f"trial {trial}: no re-engage"
+            cut_ms = (t_heal - t_cut) / 1e6
+            held = wait_mode(states_log, "hold", t_cut, timeout=2.0)
+            assert held is not None and held["t_ns"] <= t_heal, \
+                f"trial {trial}: no hold during the {cut_ms:.0f} ms cut; {recent(states_log, t_cut)}"
+            # From the last valid command the robot accepted to the state saying hold.
+            hold_ms.append((held["t_ns"] - held["cmd"]["t_recv_ns"]) / 1e6)
+            assert wait_mode(states_log, "teleop", t_heal, timeout=5.0), \
+                f"trial {trial}: no re-engage after a {cut_ms:.0f} ms cut; {recent(states_log, t_cut)}"
         hold_states = states_log.read()
         # A gap longer than the lease silence (1 s): the lease lapses, the cockpit takes it back
         # when the link returns, and the robot engages again through the gate.
