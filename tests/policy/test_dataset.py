@@ -168,8 +168,23 @@ def test_an_intervention_trains_on_the_clock_of_the_policy_it_took_over_from(tmp
     np.testing.assert_allclose(demos.time, [0.0, 0.1, 0.2, 0.3, 7.25, 7.35, 7.45], atol=1e-5)
 
 
+def test_the_piece_of_a_drive_cut_at_a_gap_trains_on_the_drives_clock(tmp_path):
+    """The recorder cut a drive at a camera gap: the piece after it begins 2.5 s into the drive,
+    and a clocked policy reads its frames at 2.5 s on, not from 0."""
+    from homie_policy.auto.data import load_demos
+
+    w = LeRobotWriter(tmp_path, SPEC)
+    first, rest = episode(2, 0), episode(3, 1)
+    rest.continues, rest.drive_clock_s = True, 2.5
+    w.append(first), w.append(rest)
+    rows = [pq.read_table(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet").to_pylist()[0] for i in range(2)]
+    assert [r["homie/drive_clock_s"] for r in rows] == [0.0, 2.5]
+    np.testing.assert_allclose(load_demos(tmp_path, (32, 24)).time, [0.0, 0.1, 2.5, 2.6, 2.7], atol=1e-5)
+
+
 def test_a_folder_recorded_before_the_newer_columns_gets_them_when_a_dagger_round_extends_it(tmp_path):
-    """Extending demonstrations recorded before homie/intervention and homie/policy_clock_s existed:
+    """Extending demonstrations recorded before homie/intervention, homie/policy_clock_s and
+    homie/drive_clock_s existed:
     the old rows get them ("not one"), in the same place as a new row's, so every row has one schema
     and the round's interventions keep the policy's clock."""
     from homie_policy.auto.data import load_demos
@@ -179,7 +194,7 @@ def test_a_folder_recorded_before_the_newer_columns_gets_them_when_a_dagger_roun
     for i in range(2):  # as a recorder of before those columns wrote them
         path = tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet"
         t = pq.read_table(path)
-        pq.write_table(t.drop_columns(["homie/intervention", "homie/policy_clock_s"]), path)
+        pq.write_table(t.drop_columns(["homie/intervention", "homie/policy_clock_s", "homie/drive_clock_s"]), path)
     again = LeRobotWriter(tmp_path, SPEC)
     assert again.upgraded == [0, 1]
     taken = episode(3, 2)

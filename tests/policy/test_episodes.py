@@ -1,6 +1,7 @@
 """Episodes start with driving and end once driving has stopped for a while."""
 
 import numpy as np
+import pytest
 
 from homie_policy.recorder.episodes import SegmentConfig, Segmenter, TaskEpisodes
 
@@ -40,6 +41,12 @@ def test_a_stretch_with_dropped_ticks_keeps_its_true_duration_and_timestamps():
         assert np.allclose(e.times - e.times[0], stamped)  # each frame stored at its true time
         assert np.allclose(e.vectors["action"][:, 0] / fps, e.times)
     assert sum(e.length for e in eps) / fps == 8.4  # what was stored: 9 s less the 0.6 s with no image
+    assert [e.continues for e in eps] == [False, True, True]  # one drive: the later pieces go on from the first
+    assert [e.drive_clock_s for e in eps] == pytest.approx([0.0, 3.5, 6.1])  # each piece's first frame in the drive
+    seg.tick(9.0, False, None), seg.tick(9.6, False, None)  # the drive ends...
+    for i in range(3):
+        seg.tick(10 + i / fps, True, frame(i))
+    assert seg.flush().continues is False  # ...and the next one is an episode of its own
 
 
 def test_a_late_tick_cuts_like_a_stale_one():
@@ -57,6 +64,7 @@ def test_long_sessions_split_at_max_frames_and_flush_keeps_the_last_part():
     assert [e.length for e in done] == [4, 4]
     last = seg.flush()
     assert last is not None and last.vectors["action"][:, 0].tolist() == [8, 9]
+    assert [e.continues for e in done + [last]] == [False, True, True]
 
 
 def play(ticks):

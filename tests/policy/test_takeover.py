@@ -23,6 +23,18 @@ def test_an_intervention_is_claimed_once_and_names_how_long_the_policy_had_drive
     assert w.claim(20.0) == (False, None)  # the operator's next episode is its own
 
 
+def test_an_intervention_cut_at_a_gap_stays_one_in_every_piece():
+    w = TakeoverWatch()
+    feed(w, [(1.0, POLICY, True, "auto"), (6.0, OPERATOR, False, "engaging"), (7.0, OPERATOR, False, "teleop")])
+    assert w.claim(7.0) == (True, pytest.approx(6.0))
+    assert w.claim(8.5, continues=True) == (True, pytest.approx(7.5))  # the piece after a camera gap
+    assert w.claim(12.0) == (False, None)  # a new drive of the operator's own
+    assert w.claim(13.0, continues=True) == (False, None)  # and what continues it
+    w = TakeoverWatch()
+    feed(w, [(1.0, OPERATOR, False, "teleop")])
+    assert w.claim(2.0, continues=True) == (False, None)  # a cut drive that was never an intervention
+
+
 def test_a_lapse_before_the_operator_drives_keeps_the_takeover():
     w = TakeoverWatch()
     feed(w, [(1.0, POLICY, True, "auto"), (6.0, OPERATOR, False, "engaging"), (7.0, None, False, "hold"),

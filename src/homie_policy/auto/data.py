@@ -11,7 +11,9 @@ policy's clock at its first frame (`homie/policy_clock_s`): its frames' times co
 clock, the one a clocked policy (model.py) reads when it finds itself where the operator
 took over. An intervention that does not name it (its policy's start was not seen) is left
 out of a clocked policy's training: on a clock from 0 it would teach the recovery as the
-task's beginning.
+task's beginning. Likewise an episode the recorder cut from a longer drive at a gap in its
+data names how far into the drive it begins (`homie/drive_clock_s`), and its times continue
+from there.
 
 An episode of a simulated task scene also names its seed (`homie/seed`), and the seed says
 where the scene laid its props out (`homie_sim.tasks.layout`): each frame then carries that
@@ -96,10 +98,16 @@ def episode_layouts(rows: list[dict]) -> dict[int, np.ndarray]:
 
 
 def clock_offsets(rows: list[dict]) -> dict[int, float]:
-    """episode index -> the policy's clock at its first frame, for the interventions that name it."""
-    return {row["episode_index"]: float(row["homie/policy_clock_s"]) for row in rows
-            if row.get("homie/intervention") == 1 and row.get("homie/policy_clock_s") is not None
-            and row["homie/policy_clock_s"] >= 0}
+    """episode index -> the clock at its first frame where it is not 0: the policy's for the
+    interventions that name it, the drive's for the other pieces of a drive cut at a gap."""
+    out = {}
+    for row in rows:
+        if row.get("homie/intervention") == 1:
+            if row.get("homie/policy_clock_s") is not None and row["homie/policy_clock_s"] >= 0:
+                out[row["episode_index"]] = float(row["homie/policy_clock_s"])
+        elif (row.get("homie/drive_clock_s") or 0.0) > 0:
+            out[row["episode_index"]] = float(row["homie/drive_clock_s"])
+    return out
 
 
 def episode_verdicts(rows: list[dict]) -> dict[int, int]:

@@ -38,7 +38,7 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 # Episode columns added after the first recordings, with what an older episode gets when its folder is extended
-LATER_COLUMNS = {"homie/intervention": 0, "homie/policy_clock_s": -1.0}
+LATER_COLUMNS = {"homie/intervention": 0, "homie/policy_clock_s": -1.0, "homie/drive_clock_s": 0.0}
 INDEX_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -97,6 +97,11 @@ class Episode:
     # For an intervention: how long the robot had followed the policy when this episode's first frame
     # was taken, so a clocked policy (model.py) trains on the clock it will read at that moment.
     policy_clock_s: float | None = None
+    # It goes on from the previous episode of the same drive, cut at a gap or at max_frames
+    # (episodes.py): it keeps that episode's intervention flag, and its first frame came this
+    # long after the drive's first (0 for an episode that starts a drive).
+    continues: bool = False
+    drive_clock_s: float = 0.0
 
     @property
     def length(self) -> int:
@@ -267,6 +272,7 @@ class LeRobotWriter:
         row["homie/intervention"] = int(episode.intervention)  # 1: an operator took over from a policy
         # -1: not an intervention, or the policy's start was not seen
         row["homie/policy_clock_s"] = -1.0 if episode.policy_clock_s is None else float(episode.policy_clock_s)
+        row["homie/drive_clock_s"] = float(episode.drive_clock_s)  # > 0: a piece of a drive cut at a gap
         loc = _locate(idx)
         row.update({"data/chunk_index": loc["chunk_index"], "data/file_index": loc["file_index"],
                     "meta/episodes/chunk_index": loc["chunk_index"], "meta/episodes/file_index": loc["file_index"]})

@@ -38,6 +38,8 @@ class EpisodeBuffer:
     vectors: dict[str, list[np.ndarray]] = field(default_factory=dict)
     images: dict[str, list[np.ndarray]] = field(default_factory=dict)
     times: list[float] = field(default_factory=list)
+    continues: bool = False  # the previous episode of this drive was cut where this one begins
+    drive_t0: float | None = None  # when the drive's first episode took its first frame
 
     def add(self, t: float, vectors: dict[str, np.ndarray], images: dict[str, np.ndarray]) -> None:
         self.times.append(t)
@@ -51,7 +53,8 @@ class EpisodeBuffer:
 
     def finish(self) -> Episode:
         return Episode(self.task, {k: np.stack(v) for k, v in self.vectors.items()}, dict(self.images),
-                       np.asarray(self.times))
+                       np.asarray(self.times), continues=self.continues,
+                       drive_clock_s=float(self.times[0] - self.drive_t0) if self.continues else 0.0)
 
 
 class Segmenter:
@@ -64,6 +67,8 @@ class Segmenter:
         self.dropped_short = 0
         self.cut_at_gaps = 0
         self.last_dropped: int | None = None  # frames of the newest episode dropped as too short
+        self._cut = False  # the last episode was cut while driving went on: the next one continues it
+        self._drive_t0: float | None = None  # the first frame of the drive in progress
 
     def tick(self, now: float, driving: bool, frame: tuple[dict, dict] | None) -> Episode | None:
         if driving and frame is not None:
@@ -71,12 +76,15 @@ class Segmenter:
             done = None
             if self.current is not None and now - self.current.times[-1] > self.cfg.max_gap_periods * self.period_s:
                 self.cut_at_gaps += 1
-                done = self._close()
+                done = self._close(cut=True)
             if self.current is None:
-                self.current = EpisodeBuffer(self.task)
+                if not self._cut:
+                    self._drive_t0 = now
+                self.current = EpisodeBuffer(self.task, continues=self._cut, drive_t0=self._drive_t0)
+                self._cut = False
             self.current.add(now, *frame)
             if self.cfg.max_frames is not None and len(self.current) >= self.cfg.max_frames:
-                return done or self._close()
+                return done or self._close(cut=True)
             return done
         if self.current is None:
             return None
@@ -91,8 +99,8 @@ class Segmenter:
         """At shutdown: the episode in progress, if long enough."""
         return self._close() if self.current is not None else None
 
-    def _close(self) -> Episode | None:
-        buf, self.current, self._idle_since = self.current, None, None
+    def _close(self, cut: bool = False) -> Episode | None:
+        buf, self.current, self._idle_since, self._cut = self.current, None, None, cut
         if buf is None or len(buf) < self.cfg.min_frames:
             if buf is not None:
                 self.dropped_short += 1

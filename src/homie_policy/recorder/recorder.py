@@ -175,7 +175,7 @@ class Recorder:
         t0 = time.monotonic()
         task = self.task.of_episode(task_episode)  # a scene's verdict stays latched until its next reset
         if episode.times is not None:
-            episode.intervention, episode.policy_clock_s = self.takeovers.claim(float(episode.times[0]))
+            episode.intervention, episode.policy_clock_s = self.takeovers.claim(float(episode.times[0]), episode.continues)
             self.stats.interventions += episode.intervention
         if task is not None:
             episode.success, episode.seed = task.success, task.seed
