@@ -18,7 +18,11 @@ class RealTimeFactor:
         self._samples: collections.deque[tuple[float, float]] = collections.deque()
 
     def update(self, wall_s: float, sim_s: float) -> float | None:
-        """Add one (wall, sim) reading; the factor over the window, None until a window's worth."""
+        """Add one (wall, sim) reading; the factor over the window, None until a window's worth.
+        Simulated time that went back (a task scene reset its world) starts a new window: across
+        the reset the factor would come out negative."""
+        if self._samples and sim_s < self._samples[-1][1]:
+            self._samples.clear()
         self._samples.append((wall_s, sim_s))
         while len(self._samples) > 2 and wall_s - self._samples[1][0] >= self.window_s:
             self._samples.popleft()

@@ -51,3 +51,6 @@ def test_real_time_factor():
     for i in range(1, 41):
         rtf = f.update(i * 0.1, i * 0.05)  # the simulation at half speed
     assert rtf == pytest.approx(0.5)
+    # a scene reset puts the simulated time back to 0: a new window, never a negative factor
+    assert f.update(4.1, 0.0) is None and f.update(4.5, 0.4) is None
+    assert f.update(5.1, 1.0) == pytest.approx(1.0)
