@@ -72,3 +72,47 @@ def test_a_takeover_starts_from_the_arms_waist_and_command_the_robot_applies(g1)
     took = expert._applied()
     assert np.allclose(took.arms, q[g1.arm_idx]) and took.waist_yaw == q[g1.waist_yaw_idx]
     assert np.allclose(took.loco, [0.1, 0.0, 0.2, 0.6])
+
+
+class ShortPlan:
+    """Frames whose arms say the time asked, over at 1 s."""
+
+    failed = None
+
+    def read(self, t: float) -> TeleopFrame | None:
+        return TeleopFrame(arms=np.full(14, t)) if t < 1.0 else None
+
+
+def scene(expert: ExpertInput, success: bool, holding_s: float) -> None:
+    """What the robot's sim state last said of the task episode."""
+    from homie_common.state import SimTask
+
+    expert._latest = (time.monotonic(), None, SimTask("squat-pick", 1000, 1, success, holding_s, ""))
+
+
+def test_the_expert_holds_its_last_pose_while_the_scene_has_yet_to_judge_a_hold(g1):
+    """A simulator behind real time: the plan's hold is over and the can has been up 1.2 s of
+    the 2 s the scene asks. The expert holds on until the verdict, a few seconds at most."""
+    from homie_cockpit.inputs.expert import VERDICT_WAIT_S
+
+    expert = ExpertInput("squat-pick", g1)
+    expert.plan = ShortPlan()
+    assert expert._follow(0.9).arms[0] == 0.9
+    scene(expert, success=False, holding_s=1.2)
+    assert expert._follow(1.5).arms[0] == 0.9  # the last pose, held
+    assert expert._follow(2.0).arms[0] == 0.9
+    scene(expert, success=True, holding_s=2.0)
+    assert expert._follow(2.1) is None and expert._done  # judged: the episode is over
+
+    ended = ExpertInput("squat-pick", g1)  # nothing held up: it ends with its plan
+    ended.plan = ShortPlan()
+    ended._follow(0.9)
+    scene(ended, success=False, holding_s=0.0)
+    assert ended._follow(1.0) is None
+
+    late = ExpertInput("squat-pick", g1)  # a hold that never gets there: given up after the wait
+    late.plan = ShortPlan()
+    late._follow(0.9)
+    scene(late, success=False, holding_s=1.0)
+    assert late._follow(1.0) is not None and late._follow(1.0 + VERDICT_WAIT_S - 0.1) is not None
+    assert late._follow(1.0 + VERDICT_WAIT_S) is None

@@ -4,8 +4,9 @@ The demonstrator (`homie_sim.expert`) needs the true scene: it reads the robot's
 (`homie/<robot>/sim/state`, the world's qpos and the task episode), so this input is
 attached to the cockpit's Zenoh session once it is open. It plays one episode, the one
 the scene is in when the cockpit starts driving (`--reset-scene SEED` starts a fresh one),
-with the variation drawn from that episode's seed, and ends when its phases are over: the
-cockpit then releases the lease, the recorder closes the episode, and a collector
+with the variation drawn from that episode's seed, and ends when its phases are over (or,
+where the scene's success condition is holding short of its time then, once the scene has
+judged it, `VERDICT_WAIT_S` at most): the cockpit then releases the lease, the recorder closes the episode, and a collector
 (`homie-policy collect`) starts the next cockpit.
 
 `--input expert TASK:takeover` is the expert as the operator of a DAgger round: it takes the
@@ -31,6 +32,11 @@ from homie_drive.frame import InputError, TeleopFrame
 
 log = logging.getLogger("homie.cockpit")
 WAIT_FOR_SCENE_S = 10.0
+# The plan is over while the scene's success condition holds but has not held long enough
+# yet (its clock is the simulator's, and a simulator behind real time is behind the plan's):
+# the expert goes on holding its last pose this long at most, so the verdict comes while
+# the episode is still recorded.
+VERDICT_WAIT_S = 5.0
 
 
 class ExpertInput:
@@ -59,6 +65,7 @@ class ExpertInput:
         self._frame: TeleopFrame | None = None  # the plan's newest frame, from its thread
         self._done = False
         self._asked_t = 0.0  # the episode time the sender asked for last
+        self._plan_over_t: float | None = None  # the episode time the plan ended at (VERDICT_WAIT_S)
         self._worker: threading.Thread | None = None
         self._stop = threading.Event()
 
@@ -153,11 +160,25 @@ class ExpertInput:
 
     def _follow(self, t: float) -> TeleopFrame | None:
         frame = self.plan.read(t)
+        if frame is None and not self.plan.failed:
+            frame = self._await_verdict(t)
         with self._lock:
             self._frame, self._done = frame, frame is None
         if frame is None and self.plan.failed:
             log.warning("expert: gave the episode up: %s", self.plan.failed)
         return frame
+
+    def _await_verdict(self, t: float) -> TeleopFrame | None:
+        """The last frame again while the success condition holds short of its time, else None."""
+        with self._lock:
+            task, last = (None if self._latest is None else self._latest[2]), self._frame
+        if last is None or task is None or task.success or task.holding_s <= 0:
+            return None
+        if self._plan_over_t is None:
+            self._plan_over_t = t
+            log.info("expert: plan over, the scene's success condition held %.1f s: holding until it "
+                     "judges (%g s at most)", task.holding_s, VERDICT_WAIT_S)
+        return last if t - self._plan_over_t < VERDICT_WAIT_S else None
 
     def _run(self) -> None:
         while not self._stop.is_set():
