@@ -6,8 +6,8 @@ attached to the cockpit's Zenoh session once it is open. It plays one episode, t
 the scene is in when the cockpit starts driving (`--reset-scene SEED` starts a fresh one),
 with the variation drawn from that episode's seed, and ends when its phases are over (or,
 where the scene's success condition is holding short of its time then, once the scene has
-judged it, `VERDICT_WAIT_S` at most): the cockpit then releases the lease, the recorder closes the episode, and a collector
-(`homie-policy collect`) starts the next cockpit.
+judged it, `VERDICT_WAIT_S` at most): the cockpit then releases the lease, the recorder
+closes the episode, and a collector (`homie-policy collect`) starts the next cockpit.
 
 `--input expert TASK:takeover` is the expert as the operator of a DAgger round: it takes the
 robot over from whoever drives it (a policy that went astray), so it plans from what the
