@@ -175,7 +175,7 @@ def test_the_piece_of_a_drive_cut_at_a_gap_trains_on_the_drives_clock(tmp_path):
 
     w = LeRobotWriter(tmp_path, SPEC)
     first, rest = episode(2, 0), episode(3, 1)
-    rest.continues, rest.drive_clock_s = True, 2.5
+    rest.drive_clock_s = 2.5
     w.append(first), w.append(rest)
     rows = [pq.read_table(tmp_path / f"meta/episodes/chunk-000/file-00{i}.parquet").to_pylist()[0] for i in range(2)]
     assert [r["homie/drive_clock_s"] for r in rows] == [0.0, 2.5]

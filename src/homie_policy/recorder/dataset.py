@@ -97,15 +97,18 @@ class Episode:
     # For an intervention: how long the robot had followed the policy when this episode's first frame
     # was taken, so a clocked policy (model.py) trains on the clock it will read at that moment.
     policy_clock_s: float | None = None
-    # It goes on from the previous episode of the same drive, cut at a gap or at max_frames
-    # (episodes.py): it keeps that episode's intervention flag, and its first frame came this
-    # long after the drive's first (0 for an episode that starts a drive).
-    continues: bool = False
+    # How long after the first frame of its drive this episode's first came: 0 for an episode that
+    # starts a drive, more for a piece of one cut at a gap or at max_frames (episodes.py).
     drive_clock_s: float = 0.0
 
     @property
     def length(self) -> int:
         return len(next(iter(self.vectors.values())))
+
+    @property
+    def continues(self) -> bool:
+        """It goes on from the previous episode of the same drive (and keeps its intervention flag)."""
+        return self.drive_clock_s > 0
 
 
 def _atomic_bytes(path: Path, data: bytes) -> None:

@@ -38,8 +38,7 @@ class EpisodeBuffer:
     vectors: dict[str, list[np.ndarray]] = field(default_factory=dict)
     images: dict[str, list[np.ndarray]] = field(default_factory=dict)
     times: list[float] = field(default_factory=list)
-    continues: bool = False  # the previous episode of this drive was cut where this one begins
-    drive_t0: float | None = None  # when the drive's first episode took its first frame
+    drive_t0: float = 0.0  # when the first episode of this one's drive took its first frame
 
     def add(self, t: float, vectors: dict[str, np.ndarray], images: dict[str, np.ndarray]) -> None:
         self.times.append(t)
@@ -53,8 +52,7 @@ class EpisodeBuffer:
 
     def finish(self) -> Episode:
         return Episode(self.task, {k: np.stack(v) for k, v in self.vectors.items()}, dict(self.images),
-                       np.asarray(self.times), continues=self.continues,
-                       drive_clock_s=float(self.times[0] - self.drive_t0) if self.continues else 0.0)
+                       np.asarray(self.times), drive_clock_s=float(self.times[0] - self.drive_t0))
 
 
 class Segmenter:
@@ -68,7 +66,7 @@ class Segmenter:
         self.cut_at_gaps = 0
         self.last_dropped: int | None = None  # frames of the newest episode dropped as too short
         self._cut = False  # the last episode was cut while driving went on: the next one continues it
-        self._drive_t0: float | None = None  # the first frame of the drive in progress
+        self._drive_t0 = 0.0  # the first frame of the drive in progress
 
     def tick(self, now: float, driving: bool, frame: tuple[dict, dict] | None) -> Episode | None:
         if driving and frame is not None:
@@ -80,7 +78,7 @@ class Segmenter:
             if self.current is None:
                 if not self._cut:
                     self._drive_t0 = now
-                self.current = EpisodeBuffer(self.task, continues=self._cut, drive_t0=self._drive_t0)
+                self.current = EpisodeBuffer(self.task, drive_t0=self._drive_t0)
                 self._cut = False
             self.current.add(now, *frame)
             if self.cfg.max_frames is not None and len(self.current) >= self.cfg.max_frames:
