@@ -19,7 +19,7 @@ from homie_cli.options import add_options, from_args
 from homie_common.keys import check_id
 from homie_common.links import describe_links, log_link_events, open_session_with_links
 from homie_common.profiles import load_profile
-from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args
+from homie_common.session import DEFAULT_ENDPOINT, SessionError, ShutdownSignal, ZenohOptions, add_zenoh_args, open_session
 
 log = logging.getLogger("homie.cockpit")
 
@@ -100,7 +100,8 @@ def run(argv: list[str]) -> int:
 
     if hasattr(device, "attach"):
         device.attach(session, cfg.robot)
-    cockpit = Driver(cfg, profile, device, session, shutdown, StatusLine())
+    cockpit = Driver(cfg, profile, device, session, shutdown, StatusLine(),
+                     open_session=lambda: open_session(zopts.second_session()))
     web = None
     try:
         if args.web:

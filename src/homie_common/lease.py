@@ -23,6 +23,9 @@ MAX_REQUEST_BYTES = 1024
 # (release, transfer, engage, a repeated acquire) must carry it, so naming a holder's id,
 # which every state message shows, is not enough to move its lease.
 SECRET_BYTES = 16
+# The reason an acquire is refused when the robot sees no liveliness token of the source: the
+# cockpit declares its token again on hearing it (a link dropped on the robot's side only).
+NO_TOKEN = "no liveliness token for this source yet"
 
 
 @dataclass

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import json
 import logging
-import threading
 import time
 from dataclasses import dataclass
 
 import zenoh
 
-from homie_common.session import ZenohOptions, build_config, open_session
+from homie_common.session import ZenohOptions, build_config, close_in_background, open_session
 
 log = logging.getLogger("homie.links")
 
@@ -104,11 +103,6 @@ def _wait_for_links(session: zenoh.Session, endpoints: list[str], check: LinkChe
     return missing
 
 
-def _close_in_background(session: zenoh.Session) -> None:
-    """Close a session without waiting: over a lossy link Zenoh's close took 7.7 s here."""
-    threading.Thread(target=session.close, name="zenoh-close", daemon=True).start()
-
-
 def open_session_with_links(opts: ZenohOptions, check: LinkCheck = LinkCheck()) -> zenoh.Session:
     """Open a session and make sure each configured connect endpoint got its link.
 
@@ -130,7 +124,7 @@ def open_session_with_links(opts: ZenohOptions, check: LinkCheck = LinkCheck()) 
         log.warning("no link for %s (Zenoh does not add it later); reopening the session (attempt %d of %d)",
                     ", ".join(missing), attempt + 1, check.attempts)
         stale, session = session, open_session(opts)
-        _close_in_background(stale)
+        close_in_background(stale)
     log.warning("after %d attempts still no link for %s: its traffic rides the other links",
                 check.attempts, ", ".join(missing))
     return session

@@ -11,7 +11,7 @@ import argparse
 import json
 import signal
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import zenoh
@@ -57,6 +57,11 @@ class ZenohOptions:
                 else:
                     opts.listen = [default_listen]
         return opts
+
+    def second_session(self) -> "ZenohOptions":
+        """The same network for a second session of this process: it connects where the first
+        does and listens nowhere (the first holds the listen port)."""
+        return replace(self, listen=[], listen_nowhere=True)
 
 
 def add_zenoh_args(parser: argparse.ArgumentParser, *, role_default: str) -> None:
@@ -106,6 +111,11 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
             why = str(exc).split('msg: "', 1)[-1].split(" at /")[0].split('", location')[0]
             raise SessionError(f"{flag} {' '.join(endpoints)}: {why}") from None
     return cfg
+
+
+def close_in_background(session: zenoh.Session) -> None:
+    """Close a session without waiting: over a lossy link Zenoh's close took 7.7 s here."""
+    threading.Thread(target=session.close, name="zenoh-close", daemon=True).start()
 
 
 def open_session(opts: ZenohOptions) -> zenoh.Session:

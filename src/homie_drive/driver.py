@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -17,6 +18,7 @@ import zenoh
 
 from homie_drive.config import DriveConfig
 from homie_drive.frame import InputDevice, TeleopFrame
+from homie_drive.halfopen import HalfOpenWatch
 from homie_drive.lease_client import LeaseError, acquire, lease_request
 from homie_drive.packets import PacketBuilder
 from homie_drive.simclock import SimClock
@@ -28,7 +30,7 @@ from homie_common.lease import LeaseReply, LeaseRequest
 from homie_common.profiles import RobotProfile
 from homie_common.rate import RateLoop, RateMeter
 from homie_common.realtime import RealtimePromoter
-from homie_common.session import ShutdownSignal
+from homie_common.session import SessionError, ShutdownSignal, close_in_background
 
 log = logging.getLogger("homie.cockpit")
 
@@ -58,11 +60,17 @@ class Driver:
         session: zenoh.Session,
         shutdown: ShutdownSignal,
         status: StatusLine | None = None,
+        open_session: Callable[[], zenoh.Session] | None = None,
     ) -> None:
+        """`session` is the caller's (it closes it); `open_session` opens another on the same
+        network, which the driver moves to when its link to the robot is half-open (halfopen.py)."""
         self.cfg, self.profile, self.device = cfg, profile, device
         self.session, self.shutdown, self.status = session, shutdown, status
+        self._given_session, self._open_session = session, open_session
+        self.halfopen = HalfOpenWatch()
         self.builder = PacketBuilder(profile, cfg.source_id, auto=cfg.auto)
-        self._attach(cfg.robot, [])
+        self.stages = CommandStages(cfg.source_id)
+        self._attach(cfg.robot, [self.stages.on_state])
         self.meter = RateMeter()
         self.holding = False
         self.last_frame: TeleopFrame | None = None
@@ -79,8 +87,7 @@ class Driver:
         self.keys = RobotKeys(robot)
         self._token = self.session.liveliness().declare_token(self.keys.alive("cockpit", source_instance(self.cfg.source_id)))
         self.watch = StateWatch(self.session, self.keys)
-        self.stages = CommandStages(self.cfg.source_id)
-        self.watch.listeners.extend([self.stages.on_state, *listeners])
+        self.watch.listeners.extend(listeners)
         self._pub = qos.COMMAND.publisher(self.session, self.keys.cmd)
 
     # ---- control, from any thread -----------------------------------------------------
@@ -97,7 +104,8 @@ class Driver:
             token, watch, pub = self._token, self.watch, self._pub
             listeners = [f for f in watch.listeners if f != self.stages.on_state]  # the sim clock, say
             self.cfg = replace(self.cfg, robot=robot)
-            self._attach(robot, listeners)
+            self.stages = CommandStages(self.cfg.source_id)
+            self._attach(robot, [self.stages.on_state, *listeners])
             self.builder.epoch, self.builder.key, self.secret = 0, None, None
             self._estop, self.holding, self.last_frame = False, False, None
         token.undeclare()
@@ -206,6 +214,7 @@ class Driver:
                     realtime.refresh()  # Zenoh may have started threads since
                 state = self.watch.poll()  # keeps `watch.latest` fresh for the status line and the web page
                 self._recover_lease(state)
+                self._check_deaf()
                 if self.status is not None:
                     self.status.show(format_status(self.meter.rate(), self.sent, state, cfg.source_id))
         finally:
@@ -252,21 +261,74 @@ class Driver:
         if now < self._next_reacquire or not self._reacquiring.acquire(blocking=False):
             return
         self._next_reacquire = now + 1.0
+        relapse = self.halfopen.after_lapse(now) if lapsed else None
 
         def retake() -> None:
             try:
+                if relapse is not None:
+                    self._move_session(relapse)
                 log.warning("lease %s (epoch %d now %d): taking it %s", "lapsed" if lapsed else "handed to us",
                             self.builder.epoch, state.lease_epoch, "back" if lapsed else "up")
                 self.take_control(wait_s=1.0)
+                self.halfopen.retaken(time.monotonic())
             except LeaseError as exc:
                 log.warning("could not take the lease: %s", exc)
+                why = self.halfopen.after_refusal(exc.reply, time.monotonic())
+                if why is not None:
+                    self._move_session(why)  # the next retake, a second on, asks through it
             finally:
                 self._reacquiring.release()
 
         threading.Thread(target=retake, name="lease-retake", daemon=True).start()
 
+    def _check_deaf(self) -> None:
+        """No state for a while though we hold the lease: if the robot still answers a lease
+        request, the state no longer finds its way to us (halfopen.py)."""
+        arrived = self.watch.arrived_at
+        if not self.holding or not self.halfopen.deaf(arrived, time.monotonic()):
+            return
+        if not self._reacquiring.acquire(blocking=False):
+            return
+
+        def probe() -> None:
+            try:
+                reply = lease_request(self.session, self.keys, LeaseRequest("status", self.cfg.source_id, self.cfg.name))
+                now = time.monotonic()
+                why = self.halfopen.after_silence(reply is not None, now - (arrived or now), now)
+                if why is not None:
+                    self._move_session(why)
+            finally:
+                self._reacquiring.release()
+
+        threading.Thread(target=probe, name="state-probe", daemon=True).start()
+
+    def _move_session(self, why: str) -> None:
+        """Our token, state subscriber and command publisher onto a session the robot has never
+        seen, whose links and declarations start afresh (halfopen.py)."""
+        if self._open_session is None:
+            log.warning("the link to %s looks half-open (%s), and this driver cannot open another session", self.cfg.robot, why)
+            return
+        try:
+            fresh = self._open_session()
+        except SessionError as exc:
+            log.warning("the link to %s looks half-open (%s); no new session: %s", self.cfg.robot, why, exc)
+            return
+        with self._lock:
+            old, token, watch, pub = self.session, self._token, self.watch, self._pub
+            self.session = fresh
+            self._attach(self.cfg.robot, list(watch.listeners))
+            self.watch.arrived_at = watch.arrived_at  # still deaf on this one too: asked again in due course
+        token.undeclare()
+        watch.close()
+        pub.undeclare()
+        if old is not self._given_session:
+            close_in_background(old)  # one we opened on an earlier move
+        log.warning("the link to %s looks half-open (%s): now on a new Zenoh session", self.cfg.robot, why)
+
     def close(self) -> None:
         self._token.undeclare()
+        if self.session is not self._given_session:
+            close_in_background(self.session)
 
     def _device_health(self) -> dict:
         """Per device of the input, as the page shows it: {name: {healthy, hz, ...} or {health: text}}."""

@@ -15,7 +15,11 @@ WAIT_NOTE_S = 5.0  # how often a waiting acquire says what it waits for
 
 
 class LeaseError(RuntimeError):
-    pass
+    """The lease was not granted; `reply` is the robot's last answer (None: it never answered)."""
+
+    def __init__(self, message: str, reply: LeaseReply | None = None) -> None:
+        super().__init__(message)
+        self.reply = reply
 
 
 def lease_request(session: zenoh.Session, keys: RobotKeys, req: LeaseRequest, timeout: float = 1.0) -> LeaseReply | None:
@@ -64,7 +68,7 @@ def acquire(
             if queue:
                 deadline = time.monotonic() + wait_s if wait_s > 0 else deadline
             else:
-                raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
+                raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}", last)
         now = time.monotonic()
         if now > deadline:
             break
@@ -76,7 +80,8 @@ def acquire(
                     f"waiting {waited} for robot {keys.robot!r}: {last.reason}; Ctrl-C to stop")
         stop.wait(0.1)
     if stop.is_set():
-        raise LeaseError(f"stopped while waiting for robot {keys.robot!r}" + (" (it never answered)" if last is None else ""))
+        raise LeaseError(f"stopped while waiting for robot {keys.robot!r}" + (" (it never answered)" if last is None else ""),
+                         last)
     if last is None:
         raise LeaseError(f"no robot {keys.robot!r} answered on {keys.lease} within {wait_s:g} s (is homie-robot running?)")
-    raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}")
+    raise LeaseError(f"robot {keys.robot} refused the lease: {last.reason}", last)

@@ -23,6 +23,7 @@ class StateWatch:
 
     def __init__(self, session: zenoh.Session, keys: RobotKeys) -> None:
         self.latest: RobotState | None = None
+        self.arrived_at: float | None = None  # monotonic time the latest good state arrived
         self.bad = 0
         self.listeners: list[Callable[[RobotState, int], None]] = []
         self._lock = threading.Lock()
@@ -37,7 +38,7 @@ class StateWatch:
                 self.bad += 1
             return
         with self._lock:
-            self.latest = state
+            self.latest, self.arrived_at = state, time.monotonic()
             listeners = list(self.listeners)
         for listener in listeners:
             listener(state, t_arrive)

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from homie_common.keys import instance_of, source_instance
-from homie_common.lease import SECRET_BYTES, LeaseReply, LeaseRequest
+from homie_common.lease import NO_TOKEN, SECRET_BYTES, LeaseReply, LeaseRequest
 
 EPOCH_MOD = 1 << 16  # the packet carries the epoch as u16
 
@@ -114,7 +114,7 @@ class LeaseArbiter:
                 return self._granted()
             return self._reply(False, f"held by source {self.holder} in another session (no matching lease secret)")
         if source_instance(req.source_id) not in self.alive:
-            return self._reply(False, "no liveliness token for this source yet")
+            return self._reply(False, NO_TOKEN)
         if self.holder is None:
             self._set_holder(req.source_id, req.name, req.auto, f"acquired by {req.source_id}", now_ns)
             return self._granted()

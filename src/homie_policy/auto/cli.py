@@ -71,7 +71,8 @@ def policy_run(argv: list[str]) -> int:
         cfg = from_args(PolicyDriveConfig, a)
         profile = load_profile(cfg.profile)
         shutdown = ShutdownSignal().install()
-        session = open_session(ZenohOptions.from_args(a, default_connect=DEFAULT_ENDPOINT))
+        zopts = ZenohOptions.from_args(a, default_connect=DEFAULT_ENDPOINT)
+        session = open_session(zopts)
     except (SessionError, ValueError) as exc:
         print(f"homie-policy: error: {exc}", file=sys.stderr)
         return 2
@@ -79,7 +80,8 @@ def policy_run(argv: list[str]) -> int:
     try:
         device = PolicyInput(a.checkpoint, session, cfg.robot, profile,
                              **({} if a.ensemble_k is None else {"ensemble_k": a.ensemble_k}))
-        cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown)
+        cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown,
+                         open_session=lambda: open_session(zopts.second_session()))
         cockpit.take_control()
         if a.reset_scene is not None:
             reply = cockpit.reset_scene(None if a.reset_scene < 0 else a.reset_scene)
