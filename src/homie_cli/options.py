@@ -64,7 +64,7 @@ def add_options(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: 
         if kind is not bool and isinstance(shown, (int, float)) and not isinstance(shown, bool):
             shown = f"{shown * meta['scale']:g}"
         unit = f" {meta['unit']}" if meta["unit"] else ""
-        text = f"{meta['help']} (default {'none' if shown is None else shown}{unit})"
+        text = f"{meta['help']} (default {'none' if shown is None else shown}{unit})".replace("%", "%%")  # argparse formats help
         kwargs: dict[str, Any] = {"dest": _dest(cls, f), "default": argparse.SUPPRESS, "help": text}
         if kind is bool:
             kwargs["action"] = argparse.BooleanOptionalAction
