@@ -81,6 +81,7 @@ class Driver:
         self.secret: bytes | None = None  # the lease secret of our last granted acquire
         self._reacquiring = threading.Lock()
         self._next_reacquire = 0.0
+        self._seen_mine: int | None = None  # the newest epoch a state showed us holding
 
     def _attach(self, robot: str, listeners: list) -> None:
         """Everything that names one robot: its keys, our liveliness token there, its state, the publisher."""
@@ -106,7 +107,7 @@ class Driver:
             self.cfg = replace(self.cfg, robot=robot)
             self.stages = CommandStages(self.cfg.source_id)
             self._attach(robot, [self.stages.on_state, *listeners])
-            self.builder.epoch, self.builder.key, self.secret = 0, None, None
+            self.builder.epoch, self.builder.key, self.secret, self._seen_mine = 0, None, None, None
             self._estop, self.holding, self.last_frame = False, False, None
         token.undeclare()
         watch.close()
@@ -236,13 +237,17 @@ class Driver:
         - someone else holds it now (an operator took over from a policy, a transfer): stop
           sending, and never take it back by ourselves;
         - it lapsed from us and nobody held it since (a link gap longer than the robot's lease
-          silence: the epoch moved by exactly one): take it back if it is free;
+          silence: the epoch moved by exactly one, or the epoch before this one was seen held
+          by us: a retake the robot granted whose answer was lost, so we never had its secret
+          and it lapsed in turn): take it back if it is free;
         - it was handed to us (`transfer --to` our id, the epoch moved): take it up.
 
         The robot then runs its engage gate, so nothing moves unless our pose matches.
         """
         if state is None:
             return
+        if state.lease_holder == self.cfg.source_id:
+            self._seen_mine = state.lease_epoch  # ours, a grant whose answer we never heard included
         ahead = (state.lease_epoch - self.builder.epoch) % 65536  # epochs since ours, modulo the u16
         if ahead == 0 or ahead > 32768:  # ours, or a state published before our acquire was granted
             return
@@ -253,7 +258,8 @@ class Driver:
             log.warning("lease taken by %s (source %d, epoch %d): not sending; it is not taken back",
                         state.lease_name or "another source", state.lease_holder, state.lease_epoch)
             return
-        lapsed = self.holding and state.lease_holder is None and ahead == 1
+        lapsed = self.holding and state.lease_holder is None and (
+            ahead == 1 or self._seen_mine == (state.lease_epoch - 1) % 65536)
         handed = not self.holding and state.lease_holder == me
         if not (lapsed or handed):
             return

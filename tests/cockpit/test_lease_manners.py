@@ -5,6 +5,7 @@ operator, retakes a lease that only lapsed from it, and takes up one handed to i
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -61,6 +62,18 @@ def test_a_lapse_after_someone_else_held_it_is_not_ours(driver):
     holding_at(driver, 5)
     driver._recover_lease(state(7, None))  # two changes: someone held it between (a missed state)
     assert not driver.retakes.acquire(timeout=0.5)
+
+
+def test_a_lapse_of_a_grant_whose_answer_we_lost_is_taken_back(driver):
+    holding_at(driver, 3)
+    driver._recover_lease(state(4, None))  # lapsed from us: taken back ...
+    assert driver.retakes.acquire(timeout=5)
+    while driver._reacquiring.locked():  # the retake thread is done
+        time.sleep(0.01)
+    holding_at(driver, 3)  # ... but the grant's answer (epoch 5, its secret) never came
+    driver._recover_lease(state(5, ME))  # the robot shows us holding a lease we cannot prove
+    driver._recover_lease(state(6, None))  # our commands carry epoch 3: it lapses again
+    assert driver.retakes.acquire(timeout=5)
 
 
 def test_a_state_from_before_our_acquire_changes_nothing(driver):
