@@ -19,7 +19,8 @@ subscriber and command publisher. The signs, each of which a plain long gap does
   arrive, though the robot hears our lease requests);
 - no robot state for `deaf_s` while the robot answers a lease request.
 
-At most one move per `every_s`, so a link that is simply down costs a session a while.
+A link that is simply down gives none of them (each needs the robot to answer, or to have
+answered a moment before), and there is at most one move per `every_s`.
 """
 
 from __future__ import annotations
