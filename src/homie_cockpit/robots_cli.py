@@ -32,7 +32,10 @@ def discover(session, wait_s: float) -> dict[str, dict]:
     """{robot: {mode, lease_holder, lease_name, cockpits, cameras, rtf}} of what answers within `wait_s`."""
     found: dict[str, dict] = {}
     deadline = time.monotonic() + wait_s
-    while time.monotonic() < deadline:  # through a router the first query can come back empty
+    previous: frozenset[str] = frozenset()
+    # Through a router the first query can come back empty, or with some robots only: asked
+    # until a query adds no robot to what the last one found (or the wait is over).
+    while time.monotonic() < deadline:
         for reply in session.liveliness().get(ALIVE_ANYWHERE, timeout=max(0.2, deadline - time.monotonic())):
             if reply.ok is None or (who := parse_alive(reply.ok.key_expr)) is None:
                 continue
@@ -44,8 +47,10 @@ def discover(session, wait_s: float) -> dict[str, dict]:
                 entry["cockpits"].add(instance)
             elif role == "video":
                 entry["cameras"].add(instance)
-        if any(e["robot_service"] for e in found.values()):
+        seen = frozenset(r for r, e in found.items() if e["robot_service"])
+        if seen and seen == previous:
             break
+        previous = seen
         time.sleep(0.2)
     robots = {r: e for r, e in found.items() if e["robot_service"]}
     states: dict[str, RobotState] = {}

@@ -68,7 +68,7 @@ def test_every_lease_subcommand_through_a_router(tmp_path, port):
                                    capture_output=True, text=True, timeout=scaled(30), stdin=subprocess.DEVNULL)
                 assert r.returncode == 0, r.stderr
                 found = json.loads(r.stdout)
-                if found.get("g1a", {}).get("cameras"):
+                if set(found) == {"g1a", "g1b"} and found["g1a"].get("cameras"):
                     break
             assert set(found) == {"g1a", "g1b"}, found
             assert found["g1a"]["cameras"] == ["head"] and found["g1b"]["cameras"] == []
