@@ -1,5 +1,6 @@
-"""`homie-policy eval --checkpoint C --scene TASK --episodes N --seed K`: how often π_auto
-does the task alone, on layouts it never saw.
+"""`homie-policy eval --checkpoint C --scene TASK --episodes N --seed K`: how often π_auto does the task alone.
+
+It is judged on layouts it never saw.
 
 Each episode runs the way a deployment does: a real `homie-robot --sim --scene TASK`, the
 head camera through `homie-video`, and one `homie-policy --checkpoint C --reset-scene SEED`
