@@ -102,10 +102,12 @@ def run(argv: list[str]) -> int:
         device.attach(session, cfg.robot)
     cockpit = Driver(cfg, profile, device, session, shutdown, StatusLine(),
                      open_session=lambda: open_session(zopts.second_session()))
+    if hasattr(device, "attach"):  # its own subscriptions follow a half-open move
+        cockpit.on_moved.append(lambda fresh: device.attach(fresh, cockpit.cfg.robot))
     web = None
     try:
         if args.web:
-            web = _start_web(args, web_cfg, cockpit, session)
+            web = _start_web(args, web_cfg, cockpit)
         if cfg.take_over_at is not None and not _wait_until(cfg.take_over_at, shutdown):
             log.info("interrupted before taking the lease")
             return 0
@@ -214,28 +216,33 @@ def _emulated_input(args, profile):
     return build.from_emulated(rig, profile)
 
 
-def _start_web(args, web_cfg: WebConfig, cockpit, session):
-    """The page, its FPV receiver and its outside-view receiver; prints the page's address."""
-    from homie_cockpit.web.server import WebCockpit, parse_host_port
-
-    host, port = parse_host_port(args.web)
+def page_cameras(cockpit, camera: str, outside_camera: str):
+    """robot -> (its FPV receiver, its outside-view receiver), opened on the driver's session as it
+    is then: a half-open move gives the driver a new one, and the page reopens them there."""
     try:
         from homie_common.video import VideoReceiver
     except ImportError:
         log.warning("homie_video is not installed: the page shows no video")
-        VideoReceiver = None
+        return lambda robot: (None, None)
 
     def cameras(robot: str):
-        if VideoReceiver is None:
-            return None, None
         # Both go to the page as received: nothing here needs their pixels (the browser decodes
         # them; the header still says whether a frame is a JPEG of its size). Decoding the FPV
         # here too cost this process about 3 ms of CPU a frame, on a machine the camera fills.
-        return (VideoReceiver(session, robot, args.camera, decode=False),
-                VideoReceiver(session, robot, web_cfg.outside_camera, decode=False))
+        return (VideoReceiver(cockpit.session, robot, camera, decode=False),
+                VideoReceiver(cockpit.session, robot, outside_camera, decode=False))
+    return cameras
 
+
+def _start_web(args, web_cfg: WebConfig, cockpit):
+    """The page, its FPV receiver and its outside-view receiver; prints the page's address."""
+    from homie_cockpit.web.server import WebCockpit, parse_host_port
+
+    host, port = parse_host_port(args.web)
+    cameras = page_cameras(cockpit, args.camera, web_cfg.outside_camera)
     video, outside = cameras(cockpit.cfg.robot)
     web = WebCockpit(cockpit, video, host, port, web_cfg, outside, cameras=cameras)
+    cockpit.on_moved.append(lambda _fresh: web.reopen())
     web.start()
     print(f"homie-cockpit: operator page: {web.address}", file=sys.stderr, flush=True)
     return web

@@ -82,6 +82,9 @@ class Driver:
         self._reacquiring = threading.Lock()
         self._next_reacquire = 0.0
         self._seen_mine: int | None = None  # the newest epoch a state showed us holding
+        # What else listens on our session (the page's video, an input's own subscriptions): called
+        # with the new session after a half-open move, so it does not stay deaf on the old one.
+        self.on_moved: list[Callable[[zenoh.Session], None]] = []
 
     def _attach(self, robot: str, listeners: list) -> None:
         """Everything that names one robot: its keys, our liveliness token there, its state, the publisher."""
@@ -330,6 +333,11 @@ class Driver:
         if old is not self._given_session:
             close_in_background(old)  # one we opened on an earlier move
         log.warning("the link to %s looks half-open (%s): now on a new Zenoh session", self.cfg.robot, why)
+        for move in list(self.on_moved):
+            try:
+                move(fresh)
+            except Exception as exc:  # noqa: BLE001 - one listener that cannot move must not stop the others
+                log.warning("after the move to a new session: %s", exc)
 
     def close(self) -> None:
         self._token.undeclare()

@@ -70,16 +70,22 @@ class ExpertInput:
         self._stop = threading.Event()
 
     def attach(self, session: zenoh.Session, robot: str) -> None:
-        """Listen to the robot's sim state (the cockpit calls this once its session is open)."""
+        """Listen to the robot's sim state (the cockpit calls this once its session is open, and
+        again with the new one after a half-open move: the old subscriptions are dropped)."""
         from homie_sim.scene import build_spec
         from homie_sim.tasks import ROBOT
 
         # compiled now, before the cockpit takes the lease: it takes a second or two, and a
         # holder that sends nothing for one loses the lease again
-        self._model = build_spec(self.profile, self.task.scene, [ROBOT]).compile()
+        if self._model is None:
+            self._model = build_spec(self.profile, self.task.scene, [ROBOT]).compile()
+        old = (self._sub, self._state_sub)
         self._sub = session.declare_subscriber(RobotKeys(robot).sim_state, self._on_sim)
         if self.takeover:
             self._state_sub = session.declare_subscriber(RobotKeys(robot).state, self._on_state)
+        for sub in old:
+            if sub is not None:
+                sub.undeclare()
 
     def _on_state(self, sample: zenoh.Sample) -> None:
         try:

@@ -252,8 +252,15 @@ class WebCockpit:
         if robot == self.cockpit.cfg.robot:
             return
         self.cockpit.switch_robot(robot)
+        self.reopen()
+
+    def reopen(self) -> None:
+        """The page's receivers opened again for the cockpit's robot on its session as it is now
+        (after a switch, or a half-open move to a new session); the old ones closed."""
+        if self.cameras is None:
+            return
         old = (self.video, self.outside)
-        self.video, self.outside = self.cameras(robot)
+        self.video, self.outside = self.cameras(self.cockpit.cfg.robot)
         self.shown = ShownLog()
         for receiver in old:
             if receiver is not None and hasattr(receiver, "close"):

@@ -82,6 +82,7 @@ def policy_run(argv: list[str]) -> int:
                              **({} if a.ensemble_k is None else {"ensemble_k": a.ensemble_k}))
         cockpit = Driver(cfg, profile, _Timed(device, a.duration), session, shutdown,
                          open_session=lambda: open_session(zopts.second_session()))
+        cockpit.on_moved.append(lambda fresh: device.attach(fresh, cfg.robot))
         cockpit.take_control()
         if a.reset_scene is not None:
             reply = cockpit.reset_scene(None if a.reset_scene < 0 else a.reset_scene)

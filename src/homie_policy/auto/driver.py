@@ -74,11 +74,12 @@ class PolicyInput:
         self.frames = FrameBuilder(profile)
         if meta["state_names"] != self.frames.state_names or meta["action_names"] != self.frames.action_names:
             raise ValueError("the checkpoint was trained on another joint layout than this robot profile's")
-        camera = meta["camera_key"].rsplit(".", 1)[-1]
+        self.camera = meta["camera_key"].rsplit(".", 1)[-1]
         self.size = (self.model.cfg.width, self.model.cfg.height)
         self.profile = profile
-        self.states = LatestStates(session, RobotKeys(robot))
-        self.video = VideoReceiver(session, robot, camera)
+        self.states: LatestStates | None = None
+        self.video: VideoReceiver | None = None
+        self.attach(session, robot)
         self._chunks: deque[tuple[float, np.ndarray]] = deque(maxlen=max(1, self.model.cfg.chunk))
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -91,6 +92,15 @@ class PolicyInput:
         # The policy's clock (a clocked checkpoint's input) starts when the robot first follows
         # it, as a recorded episode starts when the robot follows its operator; 0 until then.
         self.t_begin: float | None = None
+
+    def attach(self, session: zenoh.Session, robot: str) -> None:
+        """The state and the camera from `session`: the one given, then the driver's new one after
+        a half-open move (the old receivers closed), or the policy would see nothing fresh and hold."""
+        old = (self.states, self.video)
+        self.states, self.video = LatestStates(session, RobotKeys(robot)), VideoReceiver(session, robot, self.camera)
+        for receiver in old:
+            if receiver is not None:
+                receiver.close()
 
     def start(self) -> None:
         self._thread.start()
