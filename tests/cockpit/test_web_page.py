@@ -127,8 +127,9 @@ def test_page_shows_live_video_and_the_mode_follows_the_input(stack, browser, tm
         stages = path["stages_ms"]
         assert path["clock_offset_ms"] is not None  # one host, one clock: the legs then come out positive
         assert 0 < stages["sent_to_received"]["p50"] < stages["sample_to_applied"]["p50"]
-        # The script ends at 8 s: the cockpit stops sending and the robot holds.
-        sync_api.expect(page.locator("#mode")).to_have_text("hold", timeout=ms(15))
+        # The script ends at 8 s: the cockpit stops sending and the robot holds, then after 2 s
+        # eases home; a page starved of CPU for those 2 s shows the second (seen beside a collection).
+        sync_api.expect(page.locator("#mode")).to_have_text(re.compile(r"^(hold|home)$"), timeout=ms(15))
     finally:
         c.stop()
 
