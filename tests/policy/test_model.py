@@ -12,27 +12,34 @@ from homie_policy.auto.model import ChunkPolicy, Keypoints, PolicyConfig
 from homie_policy.auto.train import load_policy
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "pi_auto"
-SHIPPED = ARTIFACTS / "pick-place"
 
 
-def test_the_first_shipped_checkpoint_loads_without_the_new_inputs():
-    model, meta = load_policy(SHIPPED)
+def test_a_checkpoint_from_before_the_new_inputs_still_loads(tmp_path):
+    """The first shipped checkpoints (2026-12-21) had no keypoints, clock or auxiliary head: their
+    config held only these eight keys, as this file is written."""
+    old = ChunkPolicy(PolicyConfig(state_dim=29, action_dim=33))
+    config = {k: v for k, v in old.cfg.to_dict().items() if k not in ("keypoints", "time_input", "aux_dim")}
+    assert len(config) == 8
+    torch.save({"config": config, "state_names": [], "action_names": [], "fps": 10,
+                "camera_key": "observation.images.head", "train": {}, "frames": 1, "episodes": 1, "step": 1,
+                "state_dict": old.state_dict()}, tmp_path / "policy.pt")
+    model, meta = load_policy(tmp_path)
     assert model.keypoints is None and model.clock is None
     cfg = model.cfg
     out = model.act(torch.zeros(1, cfg.height, cfg.width, 3, dtype=torch.uint8), torch.zeros(1, cfg.state_dim))
     assert out.shape == (1, cfg.chunk, cfg.action_dim) and torch.isfinite(out).all()
 
 
-def test_the_shipped_squat_pick_checkpoint_reads_keypoints_and_the_clock_and_is_under_20_mb():
-    model, meta = load_policy(ARTIFACTS / "squat-pick")
+@pytest.mark.parametrize("task", ["pick-place", "squat-pick"])
+def test_the_shipped_checkpoints_read_keypoints_and_the_clock_and_are_under_20_mb(task):
+    model, meta = load_policy(ARTIFACTS / task)
     cfg = model.cfg
     assert cfg.keypoints == 32 and cfg.time_input and meta["episodes"] > 50
     out = model.act(torch.zeros(1, cfg.height, cfg.width, 3, dtype=torch.uint8), torch.zeros(1, cfg.state_dim),
                     torch.tensor([3.0]))
     assert out.shape == (1, cfg.chunk, cfg.action_dim) and torch.isfinite(out).all()
-    for task in ("pick-place", "squat-pick"):
-        assert (ARTIFACTS / task / "policy.pt").stat().st_size < 20e6
-        assert {"successes", "episodes", "ci95"} <= set(json.loads((ARTIFACTS / task / "eval.json").read_text()))
+    assert (ARTIFACTS / task / "policy.pt").stat().st_size < 20e6
+    assert {"successes", "episodes", "ci95"} <= set(json.loads((ARTIFACTS / task / "eval.json").read_text()))
 
 
 def test_a_keypoint_is_the_expected_position_of_its_map():
