@@ -12,5 +12,3 @@ from pathlib import Path
 
 ENV = "HOMIE_DEPLOY_ONNX"
 CKPT = Path(os.environ.get(ENV) or Path(__file__).resolve().parents[1] / "data" / "homie" / "deploy.onnx")
-SKIP_REASON = (f"HOMIE's released checkpoint deploy.onnx (CC BY-NC-SA, not shipped) is not at {CKPT}: "
-               f"download it from HOMIE's release and set {ENV}=PATH")

@@ -219,11 +219,7 @@ def _emulated_input(args, profile):
 def page_cameras(cockpit, camera: str, outside_camera: str):
     """robot -> (its FPV receiver, its outside-view receiver), opened on the driver's session as it
     is then: a half-open move gives the driver a new one, and the page reopens them there."""
-    try:
-        from homie_common.video import VideoReceiver
-    except ImportError:
-        log.warning("homie_video is not installed: the page shows no video")
-        return lambda robot: (None, None)
+    from homie_common.video import VideoReceiver
 
     def cameras(robot: str):
         # Both go to the page as received: nothing here needs their pixels (the browser decodes

@@ -16,10 +16,12 @@ from homie_robot.loco.evaluate import (EvalConfig, UpperBodySampler, evaluation_
                                        squat_sweep)
 from homie_robot.loco.runner import LocoRunner
 
-from tests.homie_checkpoint import CKPT, SKIP_REASON  # noqa: E402
-pytestmark = pytest.mark.skipif(
-    not CKPT.is_file(), reason=SKIP_REASON
-)
+from tests.homie_checkpoint import CKPT, ENV  # noqa: E402
+# HOMIE's deploy.onnx is CC BY-NC-SA, so this repository cannot ship it: these tests score it and
+# need the user's own download.
+pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=(
+    f"scores HOMIE's released checkpoint, which is not at {CKPT} (CC BY-NC-SA, not shipped): "
+    f"download deploy.onnx from HOMIE's release and set {ENV}=PATH"))
 pytest.importorskip("onnxruntime", reason="ONNX checkpoints need the onnx extra: pip install -e '.[onnx]'")
 
 

@@ -13,8 +13,11 @@ import pytest
 from homie_train_loco.config import TrainConfig
 from homie_train_loco.env import VecEnv
 
-from tests.homie_checkpoint import CKPT, SKIP_REASON  # noqa: E402
-pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=SKIP_REASON)
+from tests.homie_checkpoint import CKPT, ENV  # noqa: E402
+# The training env is checked against HOMIE's released policy (CC BY-NC-SA, not shipped here).
+pytestmark = pytest.mark.skipif(not CKPT.is_file(), reason=(
+    f"compares the training env with HOMIE's released checkpoint, which is not at {CKPT} (CC BY-NC-SA, "
+    f"not shipped): download deploy.onnx from HOMIE's release and set {ENV}=PATH"))
 ort = pytest.importorskip("onnxruntime", reason="needs the onnx extra: pip install -e '.[onnx]'")
 
 
